@@ -1,0 +1,5 @@
+import sys
+
+from palplan.cli import main
+
+sys.exit(main())

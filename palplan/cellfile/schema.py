@@ -1,0 +1,120 @@
+"""Plain, frozen data for a loaded cell, in SI units (metres, radians, seconds)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    name: str
+    shape: str  # "box" or "cylinder"
+    center: np.ndarray  # (3,)
+    size: np.ndarray  # box: full side lengths (3,); cylinder: (radius, radius, length)
+
+    @property
+    def top_z(self) -> float:
+        return float(self.center[2] + self.size[2] / 2.0)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    urdf_path: str
+    urdf_text: str
+    base_xyz: np.ndarray
+    joints: tuple[str, ...]
+    tool_frame: str
+    home: np.ndarray  # rad
+    acceleration_limit: np.ndarray  # rad/s^2
+    jerk_limit: np.ndarray  # rad/s^3
+    allowed_self_pairs: frozenset[frozenset[str]]
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    size: np.ndarray  # length, width, height
+    mass: float
+    symmetric_yaw: bool
+
+
+@dataclass(frozen=True)
+class PickSpec:
+    center: np.ndarray
+    yaw: float
+    support: str
+
+
+@dataclass(frozen=True)
+class PalletSpec:
+    obstacle: str
+    stacks_xy: np.ndarray  # (n_stacks, 2) in the pallet frame
+    layers: int
+    yaw: float
+
+
+@dataclass(frozen=True)
+class MotionRules:
+    tilt_max: float  # rad
+    box_acceleration_max: float
+    box_jerk_max: float
+    clearance_min: float
+    approach_length: float
+    dwell: float
+    sample_period: float
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    gain: float
+    tolerance: float
+    damping: float
+    step: float
+    max_iterations: int
+    converged_residual: float
+    position_tolerance: float
+    orientation_tolerance: float  # rad
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    seed: int
+    algorithm: str
+    time_budget: float
+    max_state_checks: int
+    range: float
+    padding: float
+    check_step: float
+    blend_length: float
+    waypoint_spacing: float
+    smoothing_half_width: float
+
+
+@dataclass(frozen=True)
+class TimingSettings:
+    limit_scale: float
+    max_attempts: int
+
+
+@dataclass(frozen=True)
+class Cell:
+    path: str
+    sha256: str
+    name: str
+    description: str
+    robot: RobotSpec
+    obstacles: tuple[Obstacle, ...]
+    box: BoxSpec
+    pick: PickSpec
+    pallet: PalletSpec
+    motion: MotionRules
+    ik: IKSettings
+    planner: PlannerSettings
+    timing: TimingSettings
+
+    def obstacle(self, name: str) -> Obstacle:
+        for obstacle in self.obstacles:
+            if obstacle.name == name:
+                return obstacle
+        raise KeyError(name)

@@ -1,0 +1,142 @@
+"""FCL objects for the robot and the cell, and the scene a motion sees (what is where, what may touch).
+
+Clearance is enforced by inflating the robot side (links, gripper, held box) by a margin and
+asking FCL for plain overlap: for spheres this is exact, for boxes and cylinders conservative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import fcl
+import numpy as np
+
+from palplan.cellfile.pattern import BoxTask, placed_box_name
+from palplan.cellfile.schema import Cell, Obstacle
+from palplan.collision.shapes import Primitive, link_primitives
+from palplan.geometry import make_pose, rot_x
+from palplan.robot.kinematics import link_poses
+from palplan.robot.model import RobotModel
+
+HELD_BOX = "held_box"
+CONVEYOR_BOX = "conveyor_box"
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the robot must avoid during one part of a motion.
+
+    placed: indices of boxes already on the pallet; waiting: the box on the conveyor (or None);
+    held: the box in the gripper (or None); touching: (robot body, obstacle) pairs allowed to
+    touch, e.g. the held box and its support along a vertical approach.
+    """
+
+    placed: tuple[int, ...] = ()
+    waiting: int | None = None
+    held: int | None = None
+    touching: frozenset[tuple[str, str]] = field(default_factory=frozenset)
+
+
+def fcl_geometry(kind: str, size: np.ndarray, inflate: float) -> fcl.CollisionGeometry:
+    if kind == "box":
+        return fcl.Box(*(size + 2.0 * inflate))
+    if kind == "cylinder":
+        return fcl.Cylinder(size[0] + inflate, size[2] + 2.0 * inflate)
+    if kind == "sphere":
+        return fcl.Sphere(size[0] + inflate)
+    raise ValueError(kind)
+
+
+def _transform(pose: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(pose[:3, :3], pose[:3, 3])
+
+
+def box_in_tool_frame(cell: Cell) -> np.ndarray:
+    """Pose of a held box's centre in the tool frame: gripped on its top face, tool z into the box."""
+    return make_pose(rot_x(np.pi), np.array([0.0, 0.0, cell.box.size[2] / 2.0]))
+
+
+@dataclass
+class RobotBody:
+    name: str  # link name, or HELD_BOX
+    frame: str  # link frame it moves with
+    origin: np.ndarray  # pose in that frame
+    objects: list[fcl.CollisionObject]
+
+
+class CollisionWorld:
+    """All collision geometry of one cell, at one inflation of the robot side."""
+
+    def __init__(self, cell: Cell, robot: RobotModel, inflate: float) -> None:
+        self.cell = cell
+        self.robot = robot
+        self.inflate = inflate
+        prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+        self.link_prims: dict[str, list[Primitive]] = {k: v for k, v in prims.items() if v}
+        self.tool_frame = cell.robot.tool_frame
+        self.box_offset = box_in_tool_frame(cell)
+        # one fcl object per primitive; geometry ids map back to body names
+        self.bodies: dict[str, list[tuple[Primitive, fcl.CollisionObject]]] = {}
+        for link, link_prims in self.link_prims.items():
+            self.bodies[link] = [(p, fcl.CollisionObject(fcl_geometry(p.kind, p.size, inflate), fcl.Transform()))
+                                 for p in link_prims]
+        box_prim = Primitive("box", cell.box.size.copy(), self.box_offset)
+        self.bodies[HELD_BOX] = [(box_prim, fcl.CollisionObject(fcl_geometry("box", cell.box.size, inflate),
+                                                                 fcl.Transform()))]
+        # self pairs: both sides move, so each side takes half the margin
+        self.self_bodies = {name: [(p, fcl.CollisionObject(fcl_geometry(p.kind, p.size, inflate / 2.0),
+                                                           fcl.Transform())) for p, _ in items]
+                            for name, items in self.bodies.items()}
+        self.body_frame = {name: name for name in self.link_prims} | {HELD_BOX: self.tool_frame}
+        # the fixed base link cannot move relative to the cell: it only takes part in self checks
+        self.fixed_links = {name for name in self.link_prims if self._is_root_link(name)}
+        allowed = cell.robot.allowed_self_pairs
+        self.self_pairs = [(a, b) for a, b in combinations(sorted(self.bodies), 2)
+                           if frozenset((a, b)) not in allowed]
+        self._static = {o.name: self._obstacle_object(o) for o in cell.obstacles}
+        self._box_objects: dict[str, fcl.CollisionObject] = {}
+
+    def _is_root_link(self, name: str) -> bool:
+        return name == self.robot.model.frames[1].name or name == "base_link"
+
+    @staticmethod
+    def _obstacle_object(obstacle: Obstacle) -> fcl.CollisionObject:
+        geometry = fcl_geometry(obstacle.shape, obstacle.size, 0.0)
+        return fcl.CollisionObject(geometry, fcl.Transform(np.eye(3), obstacle.center))
+
+    def _box_object(self, name: str, pose: np.ndarray) -> fcl.CollisionObject:
+        if name not in self._box_objects:
+            self._box_objects[name] = fcl.CollisionObject(fcl_geometry("box", self.cell.box.size, 0.0),
+                                                          _transform(pose))
+        return self._box_objects[name]
+
+    def obstacles(self, scene: Scene, tasks: list[BoxTask]) -> dict[str, fcl.CollisionObject]:
+        """Name -> object of everything the robot must avoid in `scene`."""
+        objects = dict(self._static)
+        for index in scene.placed:
+            name = placed_box_name(index)
+            objects[name] = self._box_object(name, tasks[index].place_pose)
+        if scene.waiting is not None:
+            objects[CONVEYOR_BOX] = self._box_object(CONVEYOR_BOX, tasks[scene.waiting].pick_pose)
+        return objects
+
+    def moving_bodies(self, scene: Scene) -> list[str]:
+        names = [n for n in self.bodies if n not in self.fixed_links and n != HELD_BOX]
+        if scene.held is not None:
+            names.append(HELD_BOX)
+        return names
+
+    def robot_home_for_fixed(self) -> np.ndarray:
+        """Any configuration places the fixed links; home is as good as any."""
+        return self.cell.robot.home
+
+    def place(self, q: np.ndarray, names: list[str] | None = None) -> None:
+        """Move the robot bodies' fcl objects (both margins) to configuration q."""
+        poses = link_poses(self.robot, q)
+        for name in names or list(self.bodies):
+            frame_pose = poses[self.body_frame[name]]
+            for (prim, obj), (_, self_obj) in zip(self.bodies[name], self.self_bodies[name]):
+                transform = _transform(frame_pose @ prim.origin)
+                obj.setTransform(transform)
+                self_obj.setTransform(transform)

@@ -1,0 +1,38 @@
+"""Errors palplan reports to its users: each names what is wrong and where."""
+
+from __future__ import annotations
+
+
+class PalplanError(Exception):
+    """Root of every error palplan raises on purpose (the CLI turns these into exit codes)."""
+
+
+class CellError(PalplanError):
+    """A cell file (or the URDF it names) is missing, malformed or inconsistent."""
+
+    def __init__(self, path: str, field: str, reason: str) -> None:
+        self.path = path
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{path}: {field}: {reason}")
+
+
+class UnreachableError(PalplanError):
+    """One or more task poses have no inverse-kinematics solution within the joint limits."""
+
+    def __init__(self, cell_path: str, problems: list[str]) -> None:
+        self.problems = problems
+        lines = "\n".join(f"  - {p}" for p in problems)
+        super().__init__(f"{cell_path}: unreachable poses:\n{lines}")
+
+
+class PlanningError(PalplanError):
+    """OMPL found no collision-free path, or a start or goal is itself invalid."""
+
+
+class RetimingError(PalplanError):
+    """No time law meets the limits along a path (infeasible limits or a degenerate path)."""
+
+
+class TrajectoryReadError(PalplanError):
+    """A trajectory file cannot be read as palplan's CSV or JSON contract."""

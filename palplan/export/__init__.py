@@ -1,0 +1,1 @@
+"""Writers and readers of palplan's trajectory files."""

@@ -1,0 +1,34 @@
+"""The public CSV contract: t,q1..q6,qd1..qd6,qdd1..qdd6,box (s, rad, rad/s, rad/s^2; box -1 = none)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from palplan.types import Trajectory
+
+COLUMNS = (["t"] + [f"q{i}" for i in range(1, 7)] + [f"qd{i}" for i in range(1, 7)]
+           + [f"qdd{i}" for i in range(1, 7)] + ["box"])
+
+
+def _number(value: float) -> str:
+    text = f"{value:.12g}"
+    return "0" if text == "-0" else text
+
+
+def csv_bytes(traj: Trajectory) -> bytes:
+    out = io.StringIO()
+    out.write(",".join(COLUMNS) + "\n")
+    for k in range(len(traj.times)):
+        row = [traj.times[k], *traj.positions[k], *traj.velocities[k], *traj.accelerations[k]]
+        out.write(",".join(_number(float(v)) for v in row) + f",{int(traj.box[k])}\n")
+    return out.getvalue().encode("ascii")
+
+
+def read_csv_columns(text: str) -> tuple[list[str], np.ndarray]:
+    """Header and (N, C) float array of a CSV trajectory (no checks beyond parsing)."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    header = [h.strip() for h in lines[0].split(",")]
+    rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    return header, np.array(rows, dtype=float).reshape(len(rows), len(header))

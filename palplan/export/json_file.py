@@ -1,0 +1,64 @@
+"""palplan's JSON trajectory: the CSV's samples plus the metadata needed to trust and replay them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from palplan.cellfile.schema import Cell
+from palplan.robot.model import RobotModel
+from palplan.types import Trajectory
+
+FORMAT_NAME = "palplan-trajectory"
+FORMAT_VERSION = 1
+
+
+def _pose(pose: np.ndarray) -> dict:
+    from palplan.geometry import quaternion_wxyz
+
+    return {"position_m": [round(float(v), 12) for v in pose[:3, 3]],
+            "quaternion_wxyz": [round(float(v), 12) for v in quaternion_wxyz(pose[:3, :3])]}
+
+
+def _floats(array: np.ndarray) -> list:
+    return np.vectorize(lambda v: float(f"{v:.12g}"))(array).tolist()
+
+
+def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version: str,
+                        summary: dict) -> dict:
+    return {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "palplan_version": version,
+        "cell": {"name": cell.name, "file": cell.path, "sha256": cell.sha256},
+        "planner_seed": cell.planner.seed,
+        "joint_names": list(robot.joint_names),
+        "units": {"time": "s", "position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2",
+                  "length": "m"},
+        "sample_period_s": cell.motion.sample_period,
+        "limits": {
+            "position_lower_rad": robot.lower.tolist(), "position_upper_rad": robot.upper.tolist(),
+            "velocity_rad_s": robot.velocity_limit.tolist(),
+            "acceleration_rad_s2": robot.acceleration_limit.tolist(),
+            "jerk_rad_s3": robot.jerk_limit.tolist(),
+            "box_tilt_deg": float(np.degrees(cell.motion.tilt_max)),
+            "box_acceleration_m_s2": cell.motion.box_acceleration_max,
+            "box_jerk_m_s3": cell.motion.box_jerk_max,
+            "clearance_m": cell.motion.clearance_min,
+        },
+        "events": [{"kind": e.kind, "time_s": round(e.time, 9), "box": e.box, "box_pose": _pose(e.box_pose)}
+                   for e in traj.events],
+        "segments": [{"kind": s.kind, "start_s": round(s.start, 9), "end_s": round(s.end, 9), "box": s.box,
+                      "motion": s.motion, "placed_boxes": list(s.scene.placed),
+                      "waiting_box": s.scene.waiting,
+                      "allowed_touches": sorted([list(p) for p in s.scene.touching])}
+                     for s in traj.segments],
+        "summary": summary,
+        "samples": {"t": _floats(traj.times), "q": _floats(traj.positions), "qd": _floats(traj.velocities),
+                    "qdd": _floats(traj.accelerations), "box": traj.box.astype(int).tolist()},
+    }
+
+
+def json_bytes(document: dict) -> bytes:
+    return (json.dumps(document, indent=1, sort_keys=False) + "\n").encode("utf-8")

@@ -1,0 +1,1 @@
+"""Inverse kinematics by the report's task-function iteration, used as a solver."""

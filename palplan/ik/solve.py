@@ -1,0 +1,120 @@
+"""Multi-start IK on the task-function iteration; choice by continuity and margin to limits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from palplan.cellfile.schema import IKSettings
+from palplan.geometry import rotation_angle
+from palplan.ik.task import control_step
+from palplan.robot.kinematics import tool_pose, tool_pose_and_jacobian
+from palplan.robot.model import RobotModel
+
+
+@dataclass(frozen=True)
+class IKResult:
+    q: np.ndarray
+    converged: bool
+    iterations: int
+    position_error: float  # m
+    orientation_error: float  # rad
+
+
+def iterate_to_pose(robot: RobotModel, target: np.ndarray, seed: np.ndarray, settings: IKSettings,
+                    lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> IKResult:
+    """Run the report's controller from `seed` until every |r_i| < converged_residual.
+
+    Joint positions are clipped to [lower, upper] at every step, as the report's saturator does.
+    """
+    lower = robot.lower if lower is None else lower
+    upper = robot.upper if upper is None else upper
+    q = np.clip(np.asarray(seed, dtype=float), lower, upper)
+    iterations = 0
+    converged = False
+    while iterations < settings.max_iterations:
+        iterations += 1
+        pose, jacobian = tool_pose_and_jacobian(robot, q)
+        u, residual = control_step(pose, target, jacobian, settings.gain, settings.tolerance, settings.damping)
+        if np.max(np.abs(residual)) < settings.converged_residual:
+            converged = True
+            break
+        q = np.clip(q + settings.step * u, lower, upper)
+    pose = tool_pose(robot, q)
+    position_error = float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))
+    orientation_error = rotation_angle(pose[:3, :3], target[:3, :3])
+    converged = converged or (position_error < settings.position_tolerance
+                              and orientation_error < settings.orientation_tolerance)
+    return IKResult(q=q, converged=converged, iterations=iterations,
+                    position_error=position_error, orientation_error=orientation_error)
+
+
+def accepts(result: IKResult, settings: IKSettings) -> bool:
+    return (result.converged and result.position_error < settings.position_tolerance
+            and result.orientation_error < settings.orientation_tolerance)
+
+
+def seed_configurations(robot: RobotModel, target: np.ndarray, previous: np.ndarray,
+                        lower: np.ndarray, upper: np.ndarray) -> list[np.ndarray]:
+    """Starting points: the previous configuration, then forward and over-the-top arm postures
+    turned towards the target, elbow up and down."""
+    delta = target[:3, 3] - robot.base_translation
+    azimuth = math.atan2(delta[1], delta[0])
+    seeds = [np.asarray(previous, dtype=float)]
+    # A1 turns about -z, so facing azimuth phi means A1 = -phi; over the top adds pi.
+    for a1 in (-azimuth, -azimuth + math.pi, -azimuth - math.pi):
+        if not lower[0] <= a1 <= upper[0]:
+            continue
+        backward = abs(a1 + azimuth) > 1.0
+        for a2, a3 in ((-1.2, 1.6), (-0.6, 0.6), (-1.8, 2.4)):
+            if backward:
+                a2, a3 = -math.pi - a2, -a3 + 0.0
+            a5 = math.pi / 2 - a2 - a3
+            seeds.append(np.array([a1, a2, a3, 0.0, a5, previous[5]]))
+    return [np.clip(s, lower, upper) for s in seeds]
+
+
+def solve_ik(robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray, settings: IKSettings,
+             weights: np.ndarray, lower: np.ndarray | None = None,
+             upper: np.ndarray | None = None) -> list[IKResult]:
+    """Every accepted solution for any of the equivalent `targets`, best first.
+
+    Best = closest to `previous` (weighted joint distance) plus a penalty for closeness to limits.
+    """
+    lower = robot.lower if lower is None else lower
+    upper = robot.upper if upper is None else upper
+    found: list[IKResult] = []
+    for target in targets:
+        for seed in seed_configurations(robot, target, previous, lower, upper):
+            result = iterate_to_pose(robot, target, seed, settings, lower, upper)
+            if accepts(result, settings):
+                for candidate in _turn_equivalents(result, lower, upper):
+                    if not any(np.max(np.abs(candidate.q - f.q)) < 1e-6 for f in found):
+                        found.append(candidate)
+    found.sort(key=lambda r: _cost(r.q, previous, weights, lower, upper))
+    return found
+
+
+def _turn_equivalents(result: IKResult, lower: np.ndarray, upper: np.ndarray) -> list[IKResult]:
+    """A6 (and A4) can turn by whole turns within their ranges: the same pose, other values."""
+    out = [result]
+    for joint in (3, 5):
+        more = []
+        for r in out:
+            for turn in (-2 * math.pi, 2 * math.pi):
+                q = r.q.copy()
+                q[joint] += turn
+                if lower[joint] <= q[joint] <= upper[joint]:
+                    more.append(IKResult(q, r.converged, r.iterations, r.position_error, r.orientation_error))
+        out += more
+    return out
+
+
+def _cost(q: np.ndarray, previous: np.ndarray, weights: np.ndarray, lower: np.ndarray,
+          upper: np.ndarray) -> float:
+    distance = float(np.sum(weights * np.abs(q - previous)))
+    span = upper - lower
+    margin = np.minimum(q - lower, upper - q) / span
+    return distance + 0.1 * float(np.sum(np.maximum(0.0, 0.05 - margin)))

@@ -1,0 +1,76 @@
+"""The stage sequence, top to bottom: cell -> robot -> IK -> collision -> planning -> timing -> checks."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from palplan.cellfile.load import load_cell
+from palplan.cellfile.pattern import BoxTask, box_tasks
+from palplan.cellfile.schema import Cell
+from palplan.collision.world import CollisionWorld
+from palplan.errors import PlanningError
+from palplan.planning.motions import motion_paths, rest_states
+from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
+from palplan.robot.model import RobotModel, load_robot
+from palplan.timing.motion import time_motion
+from palplan.trajectory.assemble import assemble
+from palplan.types import MotionPath, Trajectory
+from palplan.validate.checks import CheckResult, all_checks
+
+
+@dataclass
+class PlanResult:
+    cell: Cell
+    robot: RobotModel
+    tasks: list[BoxTask]
+    motions: list[MotionPath]
+    trajectory: Trajectory
+    checks: list[CheckResult]
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        releases = [e.time for e in self.trajectory.events if e.kind == "release"]
+        boxes = len(releases)
+        return {"boxes_placed": boxes, "duration_s": round(self.trajectory.duration, 6),
+                "time_per_box_s": round(self.trajectory.duration / boxes, 6) if boxes else None,
+                "last_release_s": round(releases[-1], 6) if releases else None}
+
+
+class _Stopwatch:
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def run(self, name, fn, *args):
+        began = time.perf_counter()
+        result = fn(*args)
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - began
+        return result
+
+
+def plan(cell_path: str) -> PlanResult:
+    """Plan the cell's whole job. Raises CellError, UnreachableError, PlanningError or RetimingError."""
+    watch = _Stopwatch()
+    cell = watch.run("cell", load_cell, cell_path)
+    robot = watch.run("robot model", load_robot, cell)
+    tasks = box_tasks(cell)
+    subspace = level_subspace(cell, robot)
+    states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
+    inflate = cell.motion.clearance_min + cell.planner.padding
+    world = watch.run("collision world", CollisionWorld, cell, robot, inflate)
+    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
+    radii = displacement_bounds(robot, world.link_prims, box_reach, cell.robot.tool_frame, inflate)
+    max_step = cell.planner.check_step / reduced_step_factor(radii)
+    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
+    timed = [watch.run("timing", time_motion, robot, cell, m) for m in motions]
+    trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
+                           cell.motion.dwell)
+    checks = watch.run("validation", all_checks, robot, cell, trajectory, tasks)
+    failed = [c for c in checks if not c.ok]
+    if failed:
+        detail = "\n".join("  " + c.line() for c in failed)
+        raise PlanningError(f"{cell.path}: the planned trajectory fails its own checks:\n{detail}")
+    return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=motions, trajectory=trajectory,
+                      checks=checks, stage_seconds=watch.seconds)

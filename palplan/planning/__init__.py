@@ -1,0 +1,1 @@
+"""Joint paths: the level-tool sub-space, vertical approach lines and OMPL transits."""

@@ -1,0 +1,1 @@
+"""The robot model (pinocchio): FK and Jacobians of the tool frame; the only pinocchio import."""

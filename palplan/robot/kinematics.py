@@ -1,0 +1,60 @@
+"""Forward kinematics, Jacobians and accelerations of the tool frame, in the world frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from palplan.robot.model import RobotModel
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def tool_pose(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """4x4 world pose of the tool frame."""
+    pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
+    pose = robot.data.oMf[robot.tool_frame_id].homogeneous
+    pose[:3, 3] += robot.base_translation
+    return pose
+
+
+def tool_jacobian(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """6x6 Jacobian (linear rows first) of the tool frame, world-aligned axes."""
+    return pin.computeFrameJacobian(robot.model, robot.data, np.asarray(q, dtype=float),
+                                    robot.tool_frame_id, _WORLD)
+
+
+def tool_pose_and_jacobian(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.asarray(q, dtype=float)
+    jacobian = pin.computeFrameJacobian(robot.model, robot.data, q, robot.tool_frame_id, _WORLD)
+    pin.updateFramePlacements(robot.model, robot.data)
+    pose = robot.data.oMf[robot.tool_frame_id].homogeneous
+    pose[:3, 3] += robot.base_translation
+    return pose, jacobian
+
+
+def tool_acceleration(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """Linear (classical) acceleration of the tool-frame origin, world axes: J qdd + Jdot qd."""
+    pin.forwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float),
+                          np.asarray(qd, dtype=float), np.asarray(qdd, dtype=float))
+    return pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame_id, _WORLD).linear.copy()
+
+
+def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
+    """(N, 3) tool positions for (N, 6) configurations."""
+    return np.array([tool_pose(robot, q)[:3, 3] for q in qs])
+
+
+def tool_rotations(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
+    return np.array([tool_pose(robot, q)[:3, :3] for q in qs])
+
+
+def link_poses(robot: RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    """World pose of every body frame (links), for collision geometry."""
+    pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
+    poses = {}
+    for name, frame_id in robot.link_frame_ids.items():
+        pose = robot.data.oMf[frame_id].homogeneous
+        pose[:3, 3] += robot.base_translation
+        poses[name] = pose
+    return poses

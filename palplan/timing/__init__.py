@@ -1,0 +1,1 @@
+"""Time laws: TOPP-RA speed envelope, Ruckig jerk-limited path-parameter profile, checked peaks."""

@@ -1,0 +1,1 @@
+"""Timed motions and dwells joined into one trajectory on the sample clock."""

@@ -1,0 +1,70 @@
+"""Join timed motions and dwells on one uniform clock, with grasp and release events.
+
+A grasp or release happens when the robot arrives at rest; it then dwells there. The `box`
+column is the held box from its grasp to its release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from palplan.cellfile.pattern import BoxTask
+from palplan.collision.world import Scene
+from palplan.timing.motion import TimedMotion
+from palplan.types import Event, MotionPath, Segment, Trajectory
+
+
+def assemble(motions: list[MotionPath], timed: list[TimedMotion], tasks: list[BoxTask], period: float,
+             dwell: float) -> Trajectory:
+    dwell_samples = int(round(dwell / period))
+    positions: list[np.ndarray] = []
+    velocities: list[np.ndarray] = []
+    accelerations: list[np.ndarray] = []
+    boxes: list[np.ndarray] = []
+    events: list[Event] = []
+    segments: list[Segment] = []
+    held = -1
+    for index, (motion, timing) in enumerate(zip(motions, timed)):
+        skip = 1 if positions else 0  # the first sample repeats the previous rest state
+        start_sample = sum(len(p) for p in positions) - skip
+        q, qd, qdd = timing.positions[skip:], timing.velocities[skip:], timing.accelerations[skip:]
+        positions.append(q)
+        velocities.append(qd)
+        accelerations.append(qdd)
+        boxes.append(np.full(len(q), held, dtype=int))
+        knots = timing.path.knots
+        for portion in motion.portions:
+            s_first, s_last = knots[min(portion.first, len(knots) - 1)], knots[min(portion.last, len(knots) - 1)]
+            # widen to the samples that bracket the portion, so it is covered whole
+            k0 = max(0, int(np.searchsorted(timing.s, s_first + 1e-12, side="right")) - 1)
+            k1 = min(len(timing.s) - 1, int(np.searchsorted(timing.s, s_last - 1e-12, side="left")))
+            k1 = len(timing.s) - 1 if portion is motion.portions[-1] else k1
+            segments.append(Segment(portion.kind, (start_sample + k0) * period, (start_sample + k1) * period,
+                                    held, index, portion.scene))
+        arrival = (start_sample + len(timing.s) - 1) * period
+        end = motion.end
+        if end.kind in ("grasp", "release"):
+            task = tasks[end.box]
+            if end.kind == "grasp":
+                held = end.box
+                events.append(Event("grasp", arrival, end.box, task.pick_pose))
+                scene = Scene(motion.portions[-1].scene.placed, None, end.box,
+                              frozenset({("held_box", task.pick_support)}))
+            else:
+                events.append(Event("release", arrival, end.box, task.place_pose))
+                held = -1
+                scene = Scene(tuple(sorted(set(motion.portions[-1].scene.placed) | {end.box})), None, None,
+                              frozenset({("gripper", f"placed_box_{end.box + 1}")}))
+            # arrival sample now belongs to the new holding state; dwell follows
+            boxes[-1][-1] = held
+            rest = np.repeat(q[-1:], dwell_samples, axis=0)
+            positions.append(rest)
+            velocities.append(np.zeros_like(rest))
+            accelerations.append(np.zeros_like(rest))
+            boxes.append(np.full(dwell_samples, held, dtype=int))
+            segments.append(Segment("dwell", arrival, arrival + dwell_samples * period, held, index, scene))
+    q_all = np.vstack(positions)
+    times = np.arange(len(q_all)) * period
+    return Trajectory(times=times, positions=q_all, velocities=np.vstack(velocities),
+                      accelerations=np.vstack(accelerations), box=np.concatenate(boxes),
+                      events=tuple(events), segments=tuple(segments))

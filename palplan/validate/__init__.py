@@ -1,0 +1,1 @@
+"""Checks of a sampled trajectory against the cell's limits and rules."""

@@ -1,0 +1,49 @@
+"""Bad cell files: a clear error that names the file, the field and the reason."""
+
+from __future__ import annotations
+
+import pytest
+
+from palplan.cellfile import load_cell
+from palplan.cli import main
+from palplan.errors import CellError
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ("mass_kg = 5.0", "mass_kg = -5.0", "box.mass_kg"),
+    ("layers = 3", "layers = \"three\"", "pallet.layers"),
+    ("support = \"conveyor\"", "support = \"belt\"", "pick.support"),
+    ("dwell_s = 0.2 ", "dwell_seconds = 0.2 ", "motion.dwell_s"),
+    ("shape = \"cylinder\"", "shape = \"cone\"", "obstacles[1].shape"),
+    ("size_m = [0.40, 1.20, 0.5425]", "size_m = [0.40, 1.20]", "obstacles[2].size_m"),
+    ("urdf = \"kr5_r850.urdf\"", "urdf = \"missing.urdf\"", "robot.urdf"),
+    ("stacks_xy_m = [[0.0, -0.15], [0.0, 0.15]]", "stacks_xy_m = [[0.0, -0.25], [0.0, 0.15]]",
+     "pallet.stacks_xy_m[0]"),
+])
+def test_errors_name_file_field_and_reason(cell_copy, old, new, field):
+    _edit(cell_copy, old, new)
+    with pytest.raises(CellError) as info:
+        load_cell(cell_copy)
+    assert info.value.field == field
+    assert str(cell_copy) in str(info.value) and info.value.reason
+
+
+def test_cli_exits_2_on_a_bad_cell_and_writes_nothing(cell_copy, tmp_path, capsys):
+    _edit(cell_copy, "seed = 1", "seed = -1")
+    out = tmp_path / "out"
+    assert main(["plan", str(cell_copy), "--out", str(out)]) == 2
+    assert "planner.seed" in capsys.readouterr().err
+    assert not out.exists() or not any(out.rglob("*"))
+
+
+def test_not_toml(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[cell\nname=")
+    with pytest.raises(CellError, match="not valid TOML"):
+        load_cell(bad)

@@ -1,0 +1,46 @@
+"""The collision world against distances computed by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from palplan.cellfile.pattern import box_tasks
+from palplan.collision.check import SceneChecker
+from palplan.collision.world import CollisionWorld, Scene
+from palplan.robot.kinematics import tool_pose
+
+
+def _gripper_to(checker, q, other):
+    return min(d for a, b, d in checker.clearances(q) if a == "gripper" and b == other)
+
+
+def test_gripper_height_above_the_waiting_box_is_its_distance(robot, cell):
+    """Straight above the box the gripper's face is the nearest point: distance = height gap."""
+    from palplan.planning.motions import rest_states
+    from palplan.planning.subspace import level_subspace
+
+    tasks = box_tasks(cell)
+    states = rest_states(cell, robot, level_subspace(cell, robot), tasks)
+    grasp = states[1]
+    world = CollisionWorld(cell, robot, 0.0)
+    checker = SceneChecker(world, Scene(waiting=0), tasks)
+    assert abs(_gripper_to(checker, grasp.q, "conveyor_box")) < 1e-6  # suction face on the box top
+    # the home pose: the gripper face is at z 0.91, the conveyor belt top at 0.5425
+    home_tip = tool_pose(robot, cell.robot.home)[:3, 3]
+    belt = _gripper_to(checker, cell.robot.home, "conveyor")
+    assert np.isclose(belt, home_tip[2] - 0.5425, atol=1e-5)
+
+
+def test_inflated_world_rejects_what_is_closer_than_the_margin(robot, cell):
+    """valid() with inflation m says 'every distance >= m' (self pairs: each side takes m/2)."""
+    tasks = box_tasks(cell)
+    exact = SceneChecker(CollisionWorld(cell, robot, 0.0), Scene(), tasks)
+    q = cell.robot.home.copy()
+    nearest = min(d for _, _, d in exact.clearances(q))
+    assert SceneChecker(CollisionWorld(cell, robot, 0.8 * nearest), Scene(), tasks).valid(q)
+    assert not SceneChecker(CollisionWorld(cell, robot, 1.05 * nearest), Scene(), tasks).valid(q)
+
+
+def test_home_is_free_of_self_collision_with_margin(robot, cell):
+    world = CollisionWorld(cell, robot, cell.motion.clearance_min)
+    assert SceneChecker(world, Scene(), box_tasks(cell)).valid(cell.robot.home)

@@ -1,0 +1,93 @@
+"""The default plan, read back from its files and checked with methods independent of the planner."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from palplan.cellfile.pattern import box_tasks
+from palplan.cli import main
+from palplan.collision.world import box_in_tool_frame
+from palplan.export.csv_file import COLUMNS
+from palplan.geometry import tilt_angle
+from palplan.robot.kinematics import tool_pose
+from tests.conftest import DEFAULT_CELL
+
+
+def test_csv_contract(plan_csv, plan_dir):
+    header, data = plan_csv
+    assert header == COLUMNS
+    t = data[:, 0]
+    assert t[0] == 0.0
+    assert np.allclose(np.diff(t), 0.004, atol=1e-9)
+    first_row = (plan_dir / "trajectory.csv").read_text().splitlines()[200].split(",")
+    assert any(len(v.replace("-", "").replace(".", "").lstrip("0")) >= 9 for v in first_row[1:7])
+    assert set(np.unique(data[:, -1]).astype(int)) == {-1, 0, 1, 2, 3, 4, 5}
+
+
+def test_starts_and_ends_at_home_at_rest(plan_csv, cell):
+    _, data = plan_csv
+    q = data[:, 1:7]
+    assert np.allclose(q[0], cell.robot.home, atol=1e-12)
+    assert np.allclose(q[-1], cell.robot.home, atol=1e-9)
+    assert np.allclose(data[[0, -1], 7:19], 0.0, atol=1e-9)
+
+
+def test_every_limit_holds_by_finite_differences(plan_csv, robot, cell):
+    _, data = plan_csv
+    q, h = data[:, 1:7], 0.004
+    padded = np.vstack([q[:2], q, q[-2:]])  # at rest before and after
+    padded[:2], padded[-2:] = q[0], q[-1]
+    v = (padded[2:] - padded[:-2])[1:-1] / (2 * h)
+    a = (padded[2:] - 2 * padded[1:-1] + padded[:-2])[1:-1] / h**2
+    j = (padded[3:] - 3 * padded[2:-1] + 3 * padded[1:-2] - padded[:-3]) / h**3
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
+    assert np.all(np.abs(v) <= robot.velocity_limit)
+    assert np.all(np.abs(a) <= cell.robot.acceleration_limit)
+    assert np.all(np.abs(j) <= cell.robot.jerk_limit)
+
+
+def test_stored_derivatives_agree_with_positions(plan_csv):
+    _, data = plan_csv
+    q, qd, h = data[:, 1:7], data[:, 7:13], 0.004
+    fd = (q[2:] - q[:-2]) / (2 * h)
+    assert np.max(np.abs(fd - qd[1:-1])) < 0.02
+
+
+def test_boxes_end_on_their_slots_upright_within_1mm(plan_json, robot, cell):
+    tasks = box_tasks(cell)
+    q = np.array(plan_json["samples"]["q"])
+    offset = box_in_tool_frame(cell)
+    releases = [e for e in plan_json["events"] if e["kind"] == "release"]
+    assert [e["box"] for e in releases] == list(range(6))
+    for event in releases:
+        k = int(round(event["time_s"] / 0.004))
+        box = tool_pose(robot, q[k]) @ offset
+        assert np.linalg.norm(box[:3, 3] - tasks[event["box"]].place_pose[:3, 3]) < 1e-3
+        assert tilt_angle(box[:3, :3]) < 1e-6
+        still = q[k:k + 50]
+        assert np.max(np.abs(still - q[k])) < 1e-12  # at rest for the 0.2 s dwell
+
+
+def test_box_upright_and_gentle_while_held(plan_json, robot, cell):
+    q = np.array(plan_json["samples"]["q"])
+    held = np.array(plan_json["samples"]["box"]) >= 0
+    tips = np.array([tool_pose(robot, x) for x in q[held]])
+    assert max(tilt_angle(p[:3, :3], up=False) for p in tips) < np.radians(2.0)
+    positions = np.array([tool_pose(robot, x)[:3, 3] for x in q])
+    acc = np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=1) / 0.004**2
+    assert np.max(acc[held[1:-1]]) <= cell.motion.box_acceleration_max
+
+
+def test_metadata(plan_json, cell):
+    assert plan_json["format"] == "palplan-trajectory"
+    assert plan_json["cell"]["sha256"] == cell.sha256
+    assert plan_json["planner_seed"] == cell.planner.seed
+    kinds = {s["kind"] for s in plan_json["segments"]}
+    assert kinds == {"approach", "retreat", "transit", "dwell"}
+    assert len(plan_json["events"]) == 12
+
+
+def test_same_cell_and_seed_give_identical_files(plan_dir, tmp_path):
+    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path)]) == 0
+    for name in ("trajectory.csv", "trajectory.json"):
+        assert (tmp_path / "default" / name).read_bytes() == (plan_dir / name).read_bytes()
