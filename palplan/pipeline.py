@@ -60,10 +60,12 @@ def plan(cell_path: str) -> PlanResult:
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = watch.run("collision world", CollisionWorld, cell, robot, inflate)
+    wide_world = watch.run("collision world", CollisionWorld, cell, robot, inflate + cell.planner.smoothing_margin)
     box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
     radii = displacement_bounds(robot, world.link_prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
-    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
+    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, wide_world,
+                        max_step)
     timed = [watch.run("timing", time_motion, robot, cell, m) for m in motions]
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from palplan.timing.retime import ball_polytope
-from palplan.timing.smooth import follow_envelope
+from palplan.timing.smooth import braking_envelope, follow_envelope
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
 
@@ -38,7 +38,9 @@ def test_polytope_lies_inside_the_ball():
 def test_follower_keeps_its_limits_and_ends_at_rest(length, speed, acc, jerk, seed):
     rng = np.random.default_rng(seed)
     grid = np.linspace(0.0, length, 400)
-    envelope = speed * (0.3 + 0.7 * rng.random(400))
+    caps = speed * (0.3 + 0.7 * rng.random(400))
+    envelope = braking_envelope(grid, caps, np.full(400, acc))
+    assert np.all(envelope <= caps)
     law = follow_envelope(grid, envelope, acc, jerk, 0.004, "test")
     s, sd = law[:, 0], law[:, 1]
     assert abs(s[-1] - length) < 1e-9 and abs(sd[-1]) < 1e-9
@@ -46,5 +48,6 @@ def test_follower_keeps_its_limits_and_ends_at_rest(length, speed, acc, jerk, se
     h = 0.004
     assert np.max(np.abs(fd_acceleration(s[:, None], h))) <= acc * (1 + 1e-6)
     assert np.max(np.abs(fd_jerk(s[:, None], h))) <= jerk * (1 + 1e-6)
-    # under the envelope (floor aside), checked where it is binding
-    assert np.all(sd <= np.maximum(np.interp(s, grid, envelope), 0.02 * envelope.max()) * 1.05 + 1e-9)
+    # under the caps it was given (the floor aside)
+    floor = max(1e-3, 0.02 * envelope.max())
+    assert np.all(sd <= np.maximum(np.interp(s, grid, caps), floor) * 1.001 + 1e-9)

@@ -259,6 +259,8 @@ def _planner(reader: _Reader) -> PlannerSettings:
         blend_length=reader.number("planner.blend_length_m", min_value=0.0),
         waypoint_spacing=reader.number("planner.waypoint_spacing_rad", positive=True),
         smoothing_half_width=reader.number("planner.smoothing_half_width_rad", min_value=0.0),
+        smoothing_margin=reader.number("planner.smoothing_margin_m", min_value=0.0),
+        berth_exemption=reader.number("planner.berth_exemption_rad", min_value=0.0),
     )
 
 

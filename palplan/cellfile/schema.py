@@ -89,6 +89,8 @@ class PlannerSettings:
     blend_length: float
     waypoint_spacing: float
     smoothing_half_width: float
+    smoothing_margin: float
+    berth_exemption: float
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ _DIST_REQUEST = fcl.DistanceRequest(enable_signed_distance=True)
 class SceneChecker:
     """Collision queries of one world (one inflation) in one scene."""
 
-    def __init__(self, world: CollisionWorld, scene: Scene, tasks: list[BoxTask]) -> None:
+    def __init__(self, world: CollisionWorld, scene: Scene, tasks: list[BoxTask], include_self: bool = True) -> None:
         self.world = world
         self.scene = scene
         self.obstacles = world.obstacles(scene, tasks)
@@ -35,7 +35,7 @@ class SceneChecker:
                         for name, allowed in touching.items() if name in self.moving
                         for _, obj in world.bodies[name]]
         present = set(self.moving) | world.fixed_links
-        self.self_pairs = [(a, b) for a, b in world.self_pairs if a in present and b in present]
+        self.self_pairs = [(a, b) for a, b in world.self_pairs if a in present and b in present] if include_self else []
         self.self_objects = [(oa, ob) for a, b in self.self_pairs
                              for _, oa in world.self_bodies[a] for _, ob in world.self_bodies[b]]
         world.place(world.robot_home_for_fixed(), list(world.fixed_links))

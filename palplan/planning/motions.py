@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -10,7 +11,7 @@ from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, CollisionWorld, Scene, box_in_tool_frame
-from palplan.errors import UnreachableError
+from palplan.errors import PlanningError, UnreachableError
 from palplan.geometry import invert, make_pose, rot_z, translate
 from palplan.ik.solve import solve_ik
 from palplan.planning.approach import line_heights, vertical_line
@@ -75,7 +76,8 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
 
 
 def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
-                 states: list[RestState], world: CollisionWorld, max_step: float) -> list[MotionPath]:
+                 states: list[RestState], world: CollisionWorld, wide_world: CollisionWorld,
+                 max_step: float) -> list[MotionPath]:
     """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
     and smoothed transit between their tops."""
     rule = cell.motion.approach_length
@@ -98,18 +100,22 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         top_start = retreat[-1] if retreat is not None else start.q
         top_end = approach[0] if approach is not None else end.q
         checker = SceneChecker(world, base, tasks)
-        transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
-                                      max_step, cell.planner.seed + index, label)
+        wide = SceneChecker(wide_world, base, tasks, include_self=False)  # a berth from the cell, not from itself
+        transit, stats = _plan_with_berth(robot, subspace, top_start, top_end, checker, wide, cell,
+                                          max_step, index, label)
         # the lines' bottom approach_length is kept exactly; everything above is free to blend
         free = [subspace.full_many(transit)]
+        ramps = [0.0, 0.0]  # joint-space length of the blend zones, where the rounding fades in
         if retreat is not None:
             free.insert(0, retreat[keep - 1:])
+            ramps[0] = _chord(retreat[keep - 1:])
         if approach is not None:
             free.append(approach[:len(approach) - keep + 1])
+            ramps[1] = _chord(approach[:len(approach) - keep + 1])
         free_path = _chain(free)
         smoothed, stats["smoothing_half_width_rad"] = _smooth_checked(
             free_path, subspace, checker.valid, cell.planner.waypoint_spacing, max_step,
-            cell.planner.smoothing_half_width)
+            cell.planner.smoothing_half_width, ramps)
         stats["checks"] = stats.get("checks", 0) + checker.calls
         parts: list[tuple[str, np.ndarray, Scene]] = []
         if retreat is not None:
@@ -127,6 +133,34 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     return motions
 
 
+def _plan_with_berth(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
+                     checker: SceneChecker, wide: SceneChecker, cell: Cell, max_step: float, index: int,
+                     label: str) -> tuple[np.ndarray, dict]:
+    """Plan keeping a wider berth (smoothing_margin_m more) away from the line tops, so that the
+    corners can be rounded afterwards; without one, plan with the plain margin."""
+    near = cell.planner.berth_exemption
+    x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
+
+    def roomy(q: np.ndarray) -> bool:
+        x = subspace.reduced(q)
+        if min(np.linalg.norm(x - x_start), np.linalg.norm(x - x_goal)) < near:
+            return checker.valid(q)
+        return wide.valid(q) and checker.valid(q)
+
+    seed = cell.planner.seed + index
+    # the berth is a wish, not a need: give it a quarter of the state-check budget
+    wish = replace(cell.planner, max_state_checks=max(1, cell.planner.max_state_checks // 4))
+    try:
+        path, stats = plan_transit(robot, subspace, start, goal, roomy, wish, max_step, seed, label)
+        stats["berth_m"] = cell.planner.smoothing_margin
+    except PlanningError:
+        path, stats = plan_transit(robot, subspace, start, goal, checker.valid, cell.planner, max_step, seed,
+                                   label)
+        stats["berth_m"] = 0.0
+    stats["checks"] = stats.get("checks", 0) + wide.calls
+    return path, stats
+
+
 def _chain(parts: list[np.ndarray]) -> np.ndarray:
     out = [parts[0]]
     for part in parts[1:]:
@@ -134,13 +168,18 @@ def _chain(parts: list[np.ndarray]) -> np.ndarray:
     return np.vstack(out)
 
 
+def _chord(points: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+
 def _smooth_checked(points: np.ndarray, subspace: LevelSubspace, is_valid, spacing: float, max_step: float,
-                    half_width: float) -> tuple[np.ndarray, float]:
+                    half_width: float, ramps: list[float]) -> tuple[np.ndarray, float]:
     """The widest corner rounding (halving from half_width) whose path stays collision-free."""
     even = resample(points, spacing)
     width = half_width
+    ramp_start, ramp_end = (max(2, int(round(r / spacing))) for r in ramps)
     while width >= spacing:
-        candidate = smooth_free_stretch(even, int(round(width / spacing)))
+        candidate = smooth_free_stretch(even, int(round(width / spacing)), ramp_start, ramp_end)
         if polyline_valid(lambda q: is_valid(subspace.project(q)), candidate, max_step):
             return candidate, width
         width /= 2.0

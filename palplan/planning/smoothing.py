@@ -1,8 +1,10 @@
 """Round the corners of a motion path, keeping its vertical approach and retreat lines exact.
 
-The free stretch (blend zones above the lines and the transit) is resampled evenly and averaged
-over a window that shrinks to nothing at the protected lines; averaging keeps points in the
-level-tool sub-space (it is affine). The result is re-checked for collisions by the caller.
+The free stretch (blend zones above the lines and the transit) is resampled evenly, averaged
+with a constant window (repeated box filter, close to a Gaussian), and blended back into the
+original with a weight that rises smoothly (C2) from 0 at both ends: the joins with the protected
+lines stay smooth and the ends do not move. Averaging keeps points in the level-tool sub-space
+(it is affine). The result is re-checked for collisions by the caller.
 """
 
 from __future__ import annotations
@@ -22,16 +24,33 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     return np.column_stack([np.interp(targets, lengths, points[:, k]) for k in range(points.shape[1])])
 
 
-def smooth_free_stretch(points: np.ndarray, half_width: int, passes: int = 2) -> np.ndarray:
-    """Moving average whose half-window at index i is min(half_width, i, n-1-i): ends stay fixed."""
-    out = points.copy()
-    n = len(points)
-    if n < 3 or half_width < 1:
-        return out
-    for _ in range(passes):
-        source = out.copy()
-        cumulative = np.vstack([np.zeros((1, points.shape[1])), np.cumsum(source, axis=0)])
-        for i in range(1, n - 1):
-            k = min(half_width, i, n - 1 - i)
-            out[i] = (cumulative[i + k + 1] - cumulative[i - k]) / (2 * k + 1)
+def _box_filter(x: np.ndarray, half: int) -> np.ndarray:
+    cumulative = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
+    out = x.copy()
+    out[half:len(x) - half] = (cumulative[2 * half + 1:] - cumulative[:len(x) - 2 * half]) / (2 * half + 1)
     return out
+
+
+def smootherstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+
+
+def smooth_free_stretch(points: np.ndarray, half_width: int, ramp_start: int = 0, ramp_end: int = 0,
+                        passes: int = 3) -> np.ndarray:
+    """ramp_start, ramp_end: points over which the smoothing fades in from each end (at least 2)."""
+    n = len(points)
+    half = min(half_width, (n - 1) // (2 * passes + 1))
+    if n < 5 or half < 1:
+        return points.copy()
+    pad = passes * half + 1
+    # odd reflection about each end keeps a straight end straight under the filter
+    left = 2.0 * points[0] - points[1:pad + 1][::-1]
+    right = 2.0 * points[-1] - points[-pad - 1:-1][::-1]
+    extended = np.vstack([left, points, right])
+    for _ in range(passes):
+        extended = _box_filter(extended, half)
+    averaged = extended[pad:pad + n]
+    index = np.arange(n)
+    weight = np.minimum(smootherstep(index / max(2, ramp_start)), smootherstep((n - 1 - index) / max(2, ramp_end)))
+    return points + weight[:, None] * (averaged - points)

@@ -17,7 +17,7 @@ from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.path import SplinePath, spline_path
 from palplan.timing.retime import speed_envelope
-from palplan.timing.smooth import follow_envelope
+from palplan.timing.smooth import braking_envelope, follow_envelope
 from palplan.types import MotionPath
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
@@ -63,7 +63,7 @@ def time_motion(robot: RobotModel, cell: Cell, motion: MotionPath) -> TimedMotio
             robot, path, robot.velocity_limit * scale, robot.acceleration_limit * scale,
             cell.motion.box_acceleration_max * scale if holding else None, motion.label)
         max_acc, max_jerk, caps = _limits_along(robot, cell, derivatives, scale)
-        speed = np.minimum(np.interp(fine, grid, envelope), caps)
+        speed = braking_envelope(fine, np.minimum(np.interp(fine, grid, envelope), caps), max_acc)
         law = follow_envelope(fine, speed, max_acc, max_jerk, h, motion.label)
         s, sd, sdd = law[:, 0], law[:, 1], law[:, 2]
         d1, d2 = path(s, 1), path(s, 2)
@@ -121,12 +121,12 @@ def _local_max(x: np.ndarray, width: int = 3) -> np.ndarray:
 
 
 def _limits_along(robot: RobotModel, cell: Cell, der: _Derivatives,
-                  scale: float) -> tuple[float, float, np.ndarray]:
-    """Bounds on sddot and sdddot, and a path-speed cap at each grid point.
+                  scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounds on sddot and sdddot, and a path-speed cap, at each grid point.
 
-    With q' sddot taking half of each acceleration budget and q' sdddot half of each jerk budget,
-    the speed cap keeps q'' sdot^2 in the other half of the acceleration, and 3 q'' sdot sddot and
-    q''' sdot^3 in a quarter each of the jerk (likewise for the tool tip while a box is held).
+    q' sddot may take half of every acceleration budget (joints, and the tool tip while a box is
+    held); the cap keeps q'' sdot^2 in the other half, and 3 q'' sdot sddot and q''' sdot^3 in a
+    quarter each of the jerk budget; q' sdddot may take what jerk is left (at least half).
     """
     tiny = 1e-9
     groups = [(der.joint, robot.velocity_limit * scale, robot.acceleration_limit * scale,
@@ -135,12 +135,16 @@ def _limits_along(robot: RobotModel, cell: Cell, der: _Derivatives,
         tip = (der.tip[0][:, None], der.tip[1][:, None], der.tip[2][:, None])
         groups.append((tip, np.array([np.inf]), np.array([cell.motion.box_acceleration_max * scale]),
                        np.array([cell.motion.box_jerk_max * scale])))
-    max_acc = min(float(np.min(0.5 * a / np.maximum(d[0], tiny))) for d, _, a, _ in groups)
-    max_jerk = min(float(np.min(0.5 * j / np.maximum(d[0], tiny))) for d, _, _, j in groups)
-    cap = np.full(len(der.joint[0]), np.inf)
+    groups = [((np.maximum(d1, tiny), np.maximum(d2, tiny), np.maximum(d3, tiny)), v, a, j)
+              for (d1, d2, d3), v, a, j in groups]
+    acc = 0.5 * np.min([np.min(a / d1, axis=1) for (d1, _, _), _, a, _ in groups], axis=0)
+    cap = np.full(len(acc), np.inf)
     for (d1, d2, d3), v, a, j in groups:
-        cap = np.minimum(cap, np.min(v / np.maximum(d1, tiny), axis=1))
-        cap = np.minimum(cap, np.min(np.sqrt(0.5 * a / np.maximum(d2, tiny)), axis=1))
-        cap = np.minimum(cap, np.min(0.25 * j / (3.0 * np.maximum(d2, tiny) * max_acc), axis=1))
-        cap = np.minimum(cap, np.min(np.cbrt(0.25 * j / np.maximum(d3, tiny)), axis=1))
-    return max_acc, max_jerk, cap
+        cap = np.minimum(cap, np.min(v / d1, axis=1))
+        cap = np.minimum(cap, np.min(np.sqrt(0.5 * a / d2), axis=1))
+        cap = np.minimum(cap, np.min(0.25 * j / (3.0 * d2 * acc[:, None]), axis=1))
+        cap = np.minimum(cap, np.min(np.cbrt(0.25 * j / d3), axis=1))
+    speed = cap[:, None]
+    jerk = np.min([np.min((j - 3.0 * d2 * speed * acc[:, None] - d3 * speed**3) / d1, axis=1)
+                   for (d1, d2, d3), _, _, j in groups], axis=0)
+    return acc, jerk, cap
