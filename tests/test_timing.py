@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from palplan.timing.retime import ball_polytope
-from palplan.timing.smooth import braking_envelope, follow_envelope
+from palplan.timing.smooth import follow_envelope
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
 
@@ -32,6 +32,14 @@ def test_polytope_lies_inside_the_ball():
     assert factor > 0.85  # and it is not needlessly small
 
 
+def _brakeable(grid, caps, acc):
+    """Highest speeds from which every later cap can be met braking at half of acc."""
+    out = caps.copy()
+    for i in range(len(grid) - 2, -1, -1):
+        out[i] = min(out[i], np.sqrt(out[i + 1] ** 2 + acc * (grid[i + 1] - grid[i])))
+    return out
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.floats(0.2, 5.0), st.floats(0.05, 3.0), st.floats(1.0, 20.0), st.floats(10.0, 300.0),
        st.integers(0, 10_000))
@@ -39,7 +47,7 @@ def test_follower_keeps_its_limits_and_ends_at_rest(length, speed, acc, jerk, se
     rng = np.random.default_rng(seed)
     grid = np.linspace(0.0, length, 400)
     caps = speed * (0.3 + 0.7 * rng.random(400))
-    envelope = braking_envelope(grid, caps, np.full(400, acc))
+    envelope = _brakeable(grid, caps, acc)
     assert np.all(envelope <= caps)
     law = follow_envelope(grid, envelope, acc, jerk, 0.004, "test")
     s, sd = law[:, 0], law[:, 1]

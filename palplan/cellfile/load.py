@@ -137,7 +137,8 @@ def load_cell(path: str | Path) -> Cell:
     ik = _ik(reader)
     planner = _planner(reader)
     timing = TimingSettings(limit_scale=reader.number("timing.limit_scale", positive=True, max_value=1.0),
-                            max_attempts=reader.integer("timing.max_attempts", min_value=1))
+                            max_attempts=reader.integer("timing.max_attempts", min_value=1),
+                            ramp_time=reader.number("timing.ramp_time_s", positive=True))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",

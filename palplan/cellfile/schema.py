@@ -97,6 +97,7 @@ class PlannerSettings:
 class TimingSettings:
     limit_scale: float
     max_attempts: int
+    ramp_time: float
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
-"""Time one motion: envelope (TOPP-RA) -> jerk-limited time law (Ruckig) -> sampled peaks checked.
+"""Time one motion: TOPP-RA's time-optimal law -> Ruckig's jerk-limited follower -> peaks checked.
 
-TOPP-RA meets its limits only at its grid points and the follower only approximates the envelope,
-so the sampled motion is measured by finite differences; while any peak exceeds its limit the
-limits aimed at are lowered and the motion timed again.
+TOPP-RA meets its limits only at its grid points and the follower only approximates its law, so
+the sampled motion is measured by finite differences; while any peak exceeds its limit the limits
+aimed at are lowered and the motion timed again.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from palplan.errors import RetimingError
 from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.path import SplinePath, spline_path
-from palplan.timing.retime import speed_envelope
-from palplan.timing.smooth import braking_envelope, follow_envelope
+from palplan.timing.retime import optimal_time_law
+from palplan.timing.smooth import follow_envelope
 from palplan.types import MotionPath
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
@@ -51,6 +51,7 @@ def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> 
 
 
 def time_motion(robot: RobotModel, cell: Cell, motion: MotionPath) -> TimedMotion:
+    """Time one motion rest to rest; every limit is met by the samples, or RetimingError."""
     path = spline_path(motion.waypoints, motion.label)
     holding = motion.held is not None
     scale = cell.timing.limit_scale
@@ -59,18 +60,20 @@ def time_motion(robot: RobotModel, cell: Cell, motion: MotionPath) -> TimedMotio
     derivatives = _path_derivatives(robot, path, fine, holding)
     ratios: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
-        grid, envelope = speed_envelope(
-            robot, path, robot.velocity_limit * scale, robot.acceleration_limit * scale,
-            cell.motion.box_acceleration_max * scale if holding else None, motion.label)
-        max_acc, max_jerk, caps = _limits_along(robot, cell, derivatives, scale)
-        speed = braking_envelope(fine, np.minimum(np.interp(fine, grid, envelope), caps), max_acc)
-        law = follow_envelope(fine, speed, max_acc, max_jerk, h, motion.label)
-        s, sd, sdd = law[:, 0], law[:, 1], law[:, 2]
-        d1, d2 = path(s, 1), path(s, 2)
+        cap, max_jerk = _jerk_bounds(robot, cell, derivatives, scale)
+        # a path acceleration the jerk can build up within ramp_time keeps the follower close
+        max_acc = max_jerk * cell.timing.ramp_time
+        law = optimal_time_law(robot, path, robot.velocity_limit * scale, robot.acceleration_limit * scale,
+                               cell.motion.box_acceleration_max * scale if holding else None,
+                               (fine, cap), max_acc, motion.label)
+        samples = follow_envelope(fine, np.interp(fine, law[:, 1], law[:, 2]), max_acc, max_jerk, h,
+                                  motion.label)
+        s, sd, sdd = samples[:, 0], samples[:, 1], samples[:, 2]
         q = path(s)
         ratios = peak_ratios(robot, cell, q, holding)
         worst = max(ratios.values())
         if worst <= 1.0:
+            d1, d2 = path(s, 1), path(s, 2)
             return TimedMotion(path=path, s=s, positions=q, velocities=d1 * sd[:, None],
                                accelerations=d1 * sdd[:, None] + d2 * (sd * sd)[:, None],
                                scale=scale, attempts=attempt, peak_ratios=ratios)
@@ -120,31 +123,17 @@ def _local_max(x: np.ndarray, width: int = 3) -> np.ndarray:
     return out
 
 
-def _limits_along(robot: RobotModel, cell: Cell, der: _Derivatives,
-                  scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounds on sddot and sdddot, and a path-speed cap, at each grid point.
-
-    q' sddot may take half of every acceleration budget (joints, and the tool tip while a box is
-    held); the cap keeps q'' sdot^2 in the other half, and 3 q'' sdot sddot and q''' sdot^3 in a
-    quarter each of the jerk budget; q' sdddot may take what jerk is left (at least half).
-    """
+def _jerk_bounds(robot: RobotModel, cell: Cell, der: _Derivatives, scale: float) -> tuple[np.ndarray, float]:
+    """What TOPP-RA cannot see: a path-speed cap keeping q''' sdot^3 within half of every jerk
+    budget, and the path jerk bound that keeps q' sdddot within the other half (joints, and the
+    tool tip while a box is held). The cross term 3 q'' sdot sddot is measured, not budgeted."""
     tiny = 1e-9
-    groups = [(der.joint, robot.velocity_limit * scale, robot.acceleration_limit * scale,
-               robot.jerk_limit * scale)]
+    d1, _, d3 = der.joint
+    jerk = robot.jerk_limit * scale
+    cap = np.min(np.cbrt(0.5 * jerk / np.maximum(d3, tiny)), axis=1)
+    path_jerk = 0.5 * float(np.min(jerk / np.maximum(d1, tiny)))
     if der.tip is not None:
-        tip = (der.tip[0][:, None], der.tip[1][:, None], der.tip[2][:, None])
-        groups.append((tip, np.array([np.inf]), np.array([cell.motion.box_acceleration_max * scale]),
-                       np.array([cell.motion.box_jerk_max * scale])))
-    groups = [((np.maximum(d1, tiny), np.maximum(d2, tiny), np.maximum(d3, tiny)), v, a, j)
-              for (d1, d2, d3), v, a, j in groups]
-    acc = 0.5 * np.min([np.min(a / d1, axis=1) for (d1, _, _), _, a, _ in groups], axis=0)
-    cap = np.full(len(acc), np.inf)
-    for (d1, d2, d3), v, a, j in groups:
-        cap = np.minimum(cap, np.min(v / d1, axis=1))
-        cap = np.minimum(cap, np.min(np.sqrt(0.5 * a / d2), axis=1))
-        cap = np.minimum(cap, np.min(0.25 * j / (3.0 * d2 * acc[:, None]), axis=1))
-        cap = np.minimum(cap, np.min(np.cbrt(0.25 * j / d3), axis=1))
-    speed = cap[:, None]
-    jerk = np.min([np.min((j - 3.0 * d2 * speed * acc[:, None] - d3 * speed**3) / d1, axis=1)
-                   for (d1, d2, d3), _, _, j in groups], axis=0)
-    return acc, jerk, cap
+        box_jerk = cell.motion.box_jerk_max * scale
+        cap = np.minimum(cap, np.cbrt(0.5 * box_jerk / np.maximum(der.tip[2], tiny)))
+        path_jerk = min(path_jerk, 0.5 * box_jerk / max(float(np.max(der.tip[0])), tiny))
+    return cap, path_jerk

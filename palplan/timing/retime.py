@@ -1,7 +1,6 @@
-"""TOPP-RA: the fastest path speed from which every later limit can still be met (the envelope).
-
-Constraints: joint velocity, joint acceleration and, while a box is held, the box (tool tip)
-acceleration as a polytope inscribed in the ball |a| <= a_max.
+"""TOPP-RA: the time-optimal path speed under joint velocity and acceleration limits, the box's
+(tool tip's) acceleration while held (a polytope inscribed in the ball |a| <= a_max), and bounds
+on the path parameter itself.
 """
 
 from __future__ import annotations
@@ -40,15 +39,44 @@ def ball_polytope() -> tuple[np.ndarray, float]:
     return normals, 1.0 / farthest
 
 
-def speed_envelope(robot: RobotModel, path: SplinePath, velocity_limit: np.ndarray,
-                   acceleration_limit: np.ndarray, box_acceleration_limit: float | None,
-                   label: str) -> tuple[np.ndarray, np.ndarray]:
-    """(grid s, max path speed sdot at each grid point) from TOPP-RA's controllable sets."""
+class PathSpeedAndAcceleration(constraint.LinearConstraint):
+    """Bounds on the path parameter itself: sdot <= cap(s) at each grid point and |sddot| <= A."""
+
+    def __init__(self, dof: int, cap_on_grid: np.ndarray, acceleration: float) -> None:
+        super().__init__()
+        self.dof = dof
+        self.cap_on_grid = cap_on_grid
+        self.acceleration = acceleration
+
+    def compute_constraint_params(self, path, gridpoints):
+        count = len(gridpoints)
+        ubound = np.tile([-self.acceleration, self.acceleration], (count, 1))
+        xbound = np.column_stack([np.zeros(count), self.cap_on_grid ** 2])
+        return None, None, None, None, None, ubound, xbound
+
+
+def optimal_time_law(robot: RobotModel, path: SplinePath, velocity_limit: np.ndarray,
+                     acceleration_limit: np.ndarray, box_acceleration_limit: float | None,
+                     speed_cap: tuple[np.ndarray, np.ndarray], path_acceleration: float,
+                     label: str) -> np.ndarray:
+    """TOPP-RA's time-optimal rest-to-rest law as (K, 4) rows [t, s, sdot, sddot] at its grid points.
+
+    Joint velocity and acceleration, the box's acceleration while held, and the path parameter's
+    own bounds: speed_cap = (fine grid, cap) on sdot (for the jerk terms TOPP-RA cannot see) and
+    |sddot| <= path_acceleration (so that a jerk-limited follower can keep up).
+    """
     count = int(np.clip(np.ceil(path.length / 0.01), 100, 1500))
     grid = np.linspace(0.0, path.length, count + 1)
     geometric = toppra.SplineInterpolator(path.knots, path.waypoints)
+    cap_grid, cap = speed_cap
+    step = grid[1] - grid[0]
+    lows = np.searchsorted(cap_grid, grid - step / 2)
+    highs = np.maximum(np.searchsorted(cap_grid, grid + step / 2, side="right"), lows + 1)
+    # the tightest cap within half a grid step of each grid point
+    local = np.array([np.min(cap[min(lo, len(cap) - 1):max(hi, lo + 1)]) for lo, hi in zip(lows, highs)])
     constraints = [constraint.JointVelocityConstraint(velocity_limit),
-                   constraint.JointAccelerationConstraint(acceleration_limit)]
+                   constraint.JointAccelerationConstraint(acceleration_limit),
+                   PathSpeedAndAcceleration(robot.dof, local, path_acceleration)]
     if box_acceleration_limit is not None:
         normals, factor = ball_polytope()
         bound = np.full(len(normals), box_acceleration_limit * factor)
@@ -56,7 +84,13 @@ def speed_envelope(robot: RobotModel, path: SplinePath, velocity_limit: np.ndarr
             lambda q, qd, qdd: tool_acceleration(robot, q, qd, qdd),
             lambda q: normals, lambda q: bound, dof=robot.dof))
     instance = algo.TOPPRA(constraints, geometric, gridpoints=grid, parametrizer="ParametrizeConstAccel")
-    sets = instance.compute_controllable_sets(0.0, 0.0)
-    if np.isnan(sets).any() or sets[0, 1] <= 0.0:
-        raise RetimingError(f"{label}: TOPP-RA finds the path uncontrollable under the limits")
-    return grid, np.sqrt(np.maximum(sets[:, 1], 0.0))
+    sdd, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    if sd is None or np.isnan(sd).any():
+        raise RetimingError(f"{label}: TOPP-RA finds no time law under the limits (path uncontrollable)")
+    sd = np.maximum(sd, 0.0)
+    steps = np.diff(grid)
+    # constant path acceleration between grid points: dt = 2 ds / (sd_i + sd_i+1)
+    dt = 2.0 * steps / np.maximum(sd[:-1] + sd[1:], 1e-12)
+    times = np.concatenate([[0.0], np.cumsum(dt)])
+    accel = np.concatenate([(sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * steps), [0.0]])
+    return np.column_stack([times, grid, sd, accel])
