@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from palplan import __version__
-from palplan.errors import CellError, PalplanError, UnreachableError
+from palplan.errors import CellError, PalplanError, TrajectoryReadError, UnreachableError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,6 +19,10 @@ def build_parser() -> argparse.ArgumentParser:
     plan = sub.add_parser("plan", help="plan a cell and write out/<cell>/trajectory.csv and .json")
     plan.add_argument("cell", help="cell description (TOML)")
     plan.add_argument("--out", default="out", help="output folder (default: out)")
+    validate = sub.add_parser("validate", help="check a trajectory file against the cell's limits and task")
+    validate.add_argument("trajectory", help="trajectory CSV (t,q1..q6[,qd..,qdd..][,box]) or palplan JSON")
+    validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
+    validate.add_argument("--json", action="store_true", help="print the report as one JSON document")
     return parser
 
 
@@ -52,12 +56,23 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _validate(args: argparse.Namespace) -> int:
+    from palplan.validate.report import report_json, report_text
+    from palplan.validate.run import validate_file
+
+    report = validate_file(args.trajectory, args.cell)
+    print(report_json(report) if args.json else report_text(report))
+    return 0 if report.ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "plan":
             return _plan(args)
-    except CellError as exc:
+        if args.command == "validate":
+            return _validate(args)
+    except (CellError, TrajectoryReadError) as exc:
         print(f"palplan: error: {exc}", file=sys.stderr)
         return 2
     except UnreachableError as exc:

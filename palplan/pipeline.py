@@ -18,7 +18,8 @@ from palplan.robot.model import RobotModel, load_robot
 from palplan.timing.motion import time_motion
 from palplan.trajectory.assemble import assemble
 from palplan.types import MotionPath, Trajectory
-from palplan.validate.checks import CheckResult, all_checks
+from palplan.validate.checks import CheckResult
+from palplan.validate.run import check_trajectory
 
 
 @dataclass
@@ -69,7 +70,7 @@ def plan(cell_path: str) -> PlanResult:
     timed = [watch.run("timing", time_motion, robot, cell, m) for m in motions]
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
-    checks = watch.run("validation", all_checks, robot, cell, trajectory, tasks)
+    checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
     failed = [c for c in checks if not c.ok]
     if failed:
         detail = "\n".join("  " + c.line() for c in failed)

@@ -56,11 +56,8 @@ def follow_envelope(grid: np.ndarray, envelope: np.ndarray, max_acceleration: np
         limit = max(floor, float(np.min(envelope[window])))
         inp.max_acceleration = [float(np.min(acc_bound[window]))]
         inp.max_jerk = [float(np.min(jerk_bound[window]))]
-        if not stopping and ahead >= len(grid):
-            # the end is within the ramp ahead: stop there now instead of creeping up to it
-            stopping = True
-            inp.control_interface = ControlInterface.Position
-            inp.target_velocity = [0.0]
+        # once the end is within the ramp ahead, stop there rather than creep up to it
+        stopping = stopping or _start_stop(inp, ahead >= len(grid))
         if not stopping:
             inp.max_velocity = [max(limit, sd) * 1.001 + 1e-9]
             inp.target_velocity = [limit]
@@ -73,9 +70,7 @@ def follow_envelope(grid: np.ndarray, envelope: np.ndarray, max_acceleration: np
                                 out.new_jerk[0]))
                 out.pass_to_input(inp)
                 continue
-            stopping = True
-            inp.control_interface = ControlInterface.Position
-            inp.target_velocity = [0.0]
+            stopping = _start_stop(inp, True)
         inp.max_velocity = [max(limit, sd, floor)]
         inp.max_acceleration, inp.max_jerk = [float(acc_rest[here])], [float(jerk_rest[here])]
         result = otg.update(inp, out)
@@ -101,78 +96,9 @@ def _can_stop(planner: Ruckig, probe: InputParameter, trajectory: Trajectory, ou
         return False
 
 
-def _can_stop(planner: Ruckig, probe: InputParameter, trajectory: Trajectory, out: OutputParameter,
-              inp: InputParameter, acc: float, jerk: float) -> bool:
-    """Whether a forward-only, jerk-limited stop at the path's end exists from out's new state."""
-    probe.current_position, probe.current_velocity = out.new_position, out.new_velocity
-    probe.current_acceleration = out.new_acceleration
-    probe.max_velocity = [max(out.new_velocity[0], inp.max_velocity[0])]
-    probe.max_acceleration, probe.max_jerk = [acc], [jerk]
-    try:
-        return planner.calculate(probe, trajectory) == Result.Working
-    except RuckigError:
-        return False
-
-
-def reference_state(law: np.ndarray, t: float) -> tuple[float, float, float]:
-    """State (s, sdot, sddot) of a piecewise-constant-acceleration law [t, s, sdot, sddot] at time t."""
-    times = law[:, 0]
-    if t >= times[-1]:
-        return float(law[-1, 1]), 0.0, 0.0
-    k = max(0, int(np.searchsorted(times, t, side="right")) - 1)
-    tau = t - times[k]
-    s0, v0, a = law[k, 1], law[k, 2], law[k, 3]
-    return float(s0 + v0 * tau + 0.5 * a * tau * tau), float(v0 + a * tau), float(a)
-
-
-def track_time_law(law: np.ndarray, max_acceleration: float, max_jerk: float, period: float, label: str,
-                   max_samples: int = 200_000) -> np.ndarray:
-    """(K, 4) samples [s, sdot, sddot, sdddot]: Ruckig following a reference time law, jerk-limited.
-
-    Each 4 ms cycle, Ruckig's online generator heads for the reference's state a jerk ramp ahead
-    (as a robot controller's setpoint filter does). A step is kept only if a forward-only stop
-    at the path's end stays possible from where it leads; otherwise the generator heads for the
-    end at rest from there on, and reaches it exactly. The result lags the reference a little,
-    so at any s its speed is close to the reference's there; the caller measures the limits.
-    """
-    length = float(law[-1, 1])
-    lead = max_acceleration / max_jerk
-    otg = Ruckig(1, period)
-    inp, out = InputParameter(1), OutputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-    top = float(np.max(law[:, 2])) * 1.02 + 1e-9
-    inp.max_velocity, inp.min_velocity = [top], [0.0]  # the path is never run backwards
-    inp.max_acceleration, inp.max_jerk = [max_acceleration], [max_jerk]
-    planner, probe, trajectory = Ruckig(1), InputParameter(1), Trajectory(1)
-    probe.target_position, probe.target_velocity, probe.target_acceleration = [length], [0.0], [0.0]
-    probe.min_velocity = [0.0]
-    samples = [(0.0, 0.0, 0.0, 0.0)]
-    stopping = False
-    for k in range(1, max_samples):
-        if not stopping:
-            s_target, v_target, a_target = reference_state(law, k * period + lead)
-            inp.target_position = [min(s_target, length)]
-            inp.target_velocity = [min(v_target, top)]
-            inp.target_acceleration = [float(np.clip(a_target, -max_acceleration, max_acceleration))]
-            try:
-                result = otg.update(inp, out)
-                keep = result in (Result.Working, Result.Finished) and _can_stop(
-                    planner, probe, trajectory, out, inp, max_acceleration, max_jerk)
-            except RuckigError:
-                keep = False
-            if keep and s_target < length:
-                samples.append((out.new_position[0], out.new_velocity[0], out.new_acceleration[0],
-                                out.new_jerk[0]))
-                out.pass_to_input(inp)
-                continue
-            stopping = True
-            inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [0.0], [0.0]
-        try:
-            result = otg.update(inp, out)
-        except RuckigError as exc:
-            raise RetimingError(f"{label}: Ruckig cannot stop at the path's end: {exc}") from None
-        samples.append((out.new_position[0], out.new_velocity[0], out.new_acceleration[0], out.new_jerk[0]))
-        if result == Result.Finished:
-            return np.array(samples)
-        out.pass_to_input(inp)
-    raise RetimingError(f"{label}: the time law did not reach the end within {max_samples} samples")
+def _start_stop(inp: InputParameter, now: bool) -> bool:
+    """Switch the generator to its position interface, heading for the end at rest."""
+    if now:
+        inp.control_interface = ControlInterface.Position
+        inp.target_velocity = [0.0]
+    return now

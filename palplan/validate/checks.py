@@ -14,7 +14,7 @@ import numpy as np
 from palplan.cellfile.pattern import BoxTask
 from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
-from palplan.collision.world import CollisionWorld, box_in_tool_frame
+from palplan.collision.world import CollisionWorld
 from palplan.geometry import rotation_angle, tilt_angle
 from palplan.planning.subspace import displacement_bounds
 from palplan.robot.kinematics import tool_pose
@@ -25,7 +25,7 @@ from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 POSE_TOLERANCE_M = 0.001
 REST_TOLERANCE_RAD_S = 1e-6
 LINE_TOLERANCE_M = 0.0005
-CLEARANCE_STEP_M = 0.002
+CLEARANCE_STEP_M = 0.004
 
 
 @dataclass(frozen=True)
@@ -95,110 +95,188 @@ def held_quality_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list
 
 
 def task_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> list[CheckResult]:
-    """Every box grasped at the pick and released at its slot, once each, at rest for the dwell."""
-    offset = box_in_tool_frame(cell)
+    """Every box grasped at the pick and released on its slot, once each and in order, at rest
+    for a dwell around each; events are read from the box column, not from the file's claims."""
+    expected_poses = {("grasp", t.index): t.pick_pose for t in tasks} | {("release", t.index): t.place_pose
+                                                                           for t in tasks}
     worst_error, worst_where = 0.0, "-"
-    worst_speed, speed_where = 0.0, "-"
+    worst_rest, rest_where = math.inf, "-"
     problems: list[str] = []
-    grasped: set[int] = set()
-    released: set[int] = set()
-    speed = np.abs(fd_velocity(traj.positions, traj.period))
+    # interval j (samples j, j+1) is still when no joint moves faster than the tolerance
+    still = np.max(np.abs(np.diff(traj.positions, axis=0)), axis=1) / traj.period <= REST_TOLERANCE_RAD_S
+    order = [(e.kind, e.box) for e in traj.events]
+    wanted = [(kind, t.index) for t in tasks for kind in ("grasp", "release")]
+    if order != wanted:
+        problems.append(f"events {_describe_events(order)} instead of {_describe_events(wanted)}")
     for event in traj.events:
-        k = int(round(event.time / traj.period))
-        box_pose = tool_pose(robot, traj.positions[k]) @ offset
-        expected = tasks[event.box].pick_pose if event.kind == "grasp" else tasks[event.box].place_pose
-        error = float(np.linalg.norm(box_pose[:3, 3] - expected[:3, 3]))
-        # either yaw of a symmetric box fills the slot
-        angle = rotation_angle(box_pose[:3, :3], expected[:3, :3])
+        where = f"t={event.time:.3f} s, {event.kind} box {event.box + 1}"
+        expected = expected_poses.get((event.kind, event.box))
+        if expected is None:
+            problems.append(f"{where}: no such box in the cell")
+            continue
+        error = float(np.linalg.norm(event.box_pose[:3, 3] - expected[:3, 3]))
+        angle = rotation_angle(event.box_pose[:3, :3], expected[:3, :3])
         if cell.box.symmetric_yaw:
-            angle = min(angle, abs(math.pi - angle))
+            angle = min(angle, abs(math.pi - angle))  # either yaw of a symmetric box fills the slot
         error = max(error, angle * float(np.max(cell.box.size)) / 2.0)
         if error > worst_error:
-            worst_error, worst_where = error, f"t={event.time:.3f} s, {event.kind} box {event.box + 1}"
-        dwell = int(round(cell.motion.dwell / traj.period))
-        # samples k+1 .. k+dwell-1: their centred differences see only dwell samples
-        still = float(np.max(speed[k + 1:k + dwell], initial=0.0))
-        if still > worst_speed:
-            worst_speed, speed_where = still, f"t={event.time:.3f} s, {event.kind} box {event.box + 1}"
-        registry = grasped if event.kind == "grasp" else released
-        if event.box in registry:
-            problems.append(f"box {event.box + 1} {event.kind}ed twice")
-        registry.add(event.box)
-    missing = [t.index + 1 for t in tasks if t.index not in released]
-    if missing:
-        problems.append(f"boxes never released: {missing}")
+            worst_error, worst_where = error, where
+        k = int(round(event.time / traj.period))
+        rest = _rest_run(still, k) * traj.period
+        if rest < worst_rest:
+            worst_rest, rest_where = rest, where
+    if not traj.events:
+        worst_rest = 0.0
     return [
-        CheckResult("box poses at grasp/release", worst_error <= POSE_TOLERANCE_M, worst_error,
-                    POSE_TOLERANCE_M, "m", worst_where, "box centre and yaw, either symmetric yaw"),
-        CheckResult("at rest during dwells", worst_speed <= REST_TOLERANCE_RAD_S, worst_speed,
-                    REST_TOLERANCE_RAD_S, "rad/s", speed_where, "finite-difference joint speed"),
-        CheckResult("every box placed once", not problems, float(len(problems)), 0.0, "issues",
-                    "; ".join(problems) or "-", f"{len(tasks)} boxes"),
+        CheckResult("task: box poses", worst_error <= POSE_TOLERANCE_M, worst_error, POSE_TOLERANCE_M, "m",
+                    worst_where, "box centre at grasp and release vs pick and slot (yaw as lever arm)"),
+        CheckResult("task: at rest for the dwell", worst_rest >= cell.motion.dwell - 1e-9,
+                    worst_rest if math.isfinite(worst_rest) else 0.0, cell.motion.dwell, "s", rest_where,
+                    f"still stretch at each event, joint speed <= {REST_TOLERANCE_RAD_S} rad/s"),
+        CheckResult("task: sequence", not problems, float(len(problems)), 0.0, "issues",
+                    "; ".join(problems)[:300] or "-", f"each of {len(tasks)} boxes grasped, then released, in order"),
     ]
 
 
+def _describe_events(order: list[tuple[str, int]]) -> str:
+    text = " ".join(f"{kind[0]}{box + 1}" for kind, box in order)
+    return f"[{text[:80]}{'...' if len(text) > 80 else ''}]"
+
+
+def _rest_run(still: np.ndarray, k: int) -> int:
+    """Length (in sample periods) of the still stretch of intervals that sample k bounds."""
+    start = k if 0 <= k < len(still) and still[k] else k - 1
+    if not 0 <= start < len(still) or not still[start]:
+        return 0
+    lo, hi = start, start
+    while lo > 0 and still[lo - 1]:
+        lo -= 1
+    while hi < len(still) - 1 and still[hi + 1]:
+        hi += 1
+    return hi - lo + 1
+
+
 def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list[CheckResult]:
-    """Approach and retreat segments: straight up/down, at least approach_length long."""
-    worst_dev, where_dev = 0.0, "-"
-    shortest, where_len = math.inf, "-"
-    for seg in traj.segments:
-        if seg.kind not in ("approach", "retreat"):
-            continue
-        k0, k1 = int(round(seg.start / traj.period)), int(round(seg.end / traj.period))
-        tips = np.array([tool_pose(robot, q)[:3, 3] for q in traj.positions[k0:k1 + 1]])
-        rest = tips[-1] if seg.kind == "approach" else tips[0]
-        deviation = float(np.max(np.linalg.norm(tips[:, :2] - rest[:2], axis=1)))
-        length = float(np.max(tips[:, 2]) - rest[2])
-        if deviation > worst_dev:
-            worst_dev, where_dev = deviation, f"{seg.kind} t={seg.start:.3f}..{seg.end:.3f} s"
-        if length < shortest:
-            shortest, where_len = length, f"{seg.kind} t={seg.start:.3f}..{seg.end:.3f} s"
+    """Before each grasp and release the tool comes straight down, and after it goes straight up,
+    for at least approach_length: measured as the height over which it stays in a thin vertical
+    tube above the rest pose."""
     rule = cell.motion.approach_length
-    return [CheckResult("vertical lines: straightness", worst_dev <= LINE_TOLERANCE_M, worst_dev,
-                        LINE_TOLERANCE_M, "m", where_dev, "horizontal tool offset from the rest pose"),
-            CheckResult("vertical lines: length", shortest >= rule - 1e-6,
-                        shortest if math.isfinite(shortest) else 0.0, rule, "m", where_len, "minimum")]
+    tips = np.array([tool_pose(robot, q)[:3, 3] for q in traj.positions])
+    shortest, where = math.inf, "-"
+    for event in traj.events:
+        k = int(round(event.time / traj.period))
+        for direction, name in ((-1, "approach"), (1, "retreat")):
+            height = _tube_height(tips, k, direction)
+            if height < shortest:
+                shortest, where = height, f"{name} of {event.kind} box {event.box + 1}, t={event.time:.3f} s"
+    if not traj.events:
+        shortest = 0.0
+    return [CheckResult("vertical approach and retreat", shortest >= rule - 1e-6, shortest, rule, "m", where,
+                        f"height risen within {LINE_TOLERANCE_M * 1000:.1f} mm of the vertical through the pose")]
+
+
+def _tube_height(tips: np.ndarray, k: int, direction: int) -> float:
+    rest = tips[k]
+    best = 0.0
+    j = k
+    while 0 <= j + direction < len(tips):
+        j += direction
+        offset = tips[j] - rest
+        if np.hypot(offset[0], offset[1]) > LINE_TOLERANCE_M:
+            break
+        best = max(best, float(offset[2]))
+    return best
+
+
+def derivative_agreement_checks(robot: RobotModel, traj: Trajectory, stored: bool) -> list[CheckResult]:
+    """Stored velocities and accelerations against the positions' finite differences.
+
+    A jerk-limited motion's central differences differ from the true values by at most
+    h^2 j / 6 (velocity) and h j (acceleration); twice that, plus rounding, is the tolerance.
+    """
+    if not stored:
+        return [CheckResult("stored derivatives", True, 0.0, 0.0, "-", "-", "none stored: derived from positions")]
+    h = traj.period
+    out = []
+    for name, values, fd, tolerance, unit in (
+            ("stored velocities", traj.velocities, fd_velocity(traj.positions, h),
+             2.0 * h * h * robot.jerk_limit / 6.0 + 1e-6, "rad/s"),
+            ("stored accelerations", traj.accelerations, fd_acceleration(traj.positions, h),
+             2.0 * h * robot.jerk_limit + 1e-6, "rad/s^2")):
+        error = np.abs(values - fd)
+        ratio = error / tolerance
+        k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        out.append(CheckResult(name, bool(ratio[k, j] <= 1.0), float(error[k, j]), float(tolerance[j]), unit,
+                               f"t={traj.times[k]:.3f} s, {robot.joint_names[j]}",
+                               "difference from finite differences of positions"))
+    return out
 
 
 def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> CheckResult:
     """Distance of robot, gripper and held box to every obstacle and to the robot itself.
 
-    States are checked wherever the largest motion of any robot point since the last checked
-    state reaches CLEARANCE_STEP_M (a bound from the joint steps), so nothing passes unseen.
+    States are checked no more than CLEARANCE_STEP_M of robot motion apart (a bound from the
+    joint steps, between samples too), against geometry inflated by margin + step/2: a state that
+    passes proves the margin up to its neighbours. A state that does not is measured exactly, and
+    where it is closer than margin + step/2 its neighbourhood is measured at a finer step.
+    Allowed touches are excluded.
     """
     margin = cell.motion.clearance_min
-    boolean_world = CollisionWorld(cell, robot, margin)
+    step = CLEARANCE_STEP_M
+    boolean_world = CollisionWorld(cell, robot, margin + step / 2.0)
     exact_world = CollisionWorld(cell, robot, 0.0)
     radii = displacement_bounds(robot, boolean_world.link_prims, float(np.linalg.norm(cell.box.size) / 2.0)
                                 + float(cell.box.size[2] / 2.0), cell.robot.tool_frame, 0.0)
     worst = (math.inf, "-")
-    sampled = 0
+
+    def measure(checker: SceneChecker, t: float, q: np.ndarray) -> float:
+        nonlocal worst
+        body, other, distance = min(checker.clearances(q), key=lambda p: p[2])
+        if distance < worst[0]:
+            worst = (distance, f"t={t:.3f} s, {body} - {other}")
+        return distance
+
     for seg in traj.segments:
         k0 = int(round(seg.start / traj.period))
         k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
         quick = SceneChecker(boolean_world, seg.scene, tasks)
         exact = SceneChecker(exact_world, seg.scene, tasks)
-        moved = math.inf
-        for k in range(k0, k1 + 1):
-            if k > k0:
-                moved += float(radii @ np.abs(traj.positions[k] - traj.positions[k - 1]))
-            if moved < CLEARANCE_STEP_M and k != k1:
+        # the states to check: samples, thinned or subdivided so that neighbours are <= step apart
+        states: list[tuple[float, np.ndarray]] = [(traj.times[k0], traj.positions[k0])]
+        moved = 0.0
+        for k in range(k0 + 1, k1 + 1):
+            move = float(radii @ np.abs(traj.positions[k] - traj.positions[k - 1]))
+            if move > step:
+                parts = math.ceil(move / step)
+                for f in np.arange(1, parts + 1) / parts:
+                    states.append((traj.times[k - 1] + (traj.times[k] - traj.times[k - 1]) * f,
+                                   traj.positions[k - 1] + (traj.positions[k] - traj.positions[k - 1]) * f))
+                moved = 0.0
+            elif moved + move > step or k == k1:
+                states.append((traj.times[k], traj.positions[k]))
+                moved = 0.0
+            else:
+                moved += move
+        for index, (t, q) in enumerate(states):
+            if quick.valid(q):
+                if index % 25 == 0:
+                    measure(exact, t, q)  # for the figure reported, not for the verdict
                 continue
-            moved = 0.0
-            q = traj.positions[k]
-            flagged = not quick.valid(q)
-            sampled += 1
-            if flagged or sampled % 50 == 0:
-                body, other, distance = min(exact.clearances(q), key=lambda p: p[2])
-                if distance < worst[0]:
-                    worst = (distance, f"t={traj.times[k]:.3f} s, {body} - {other}")
-    value = worst[0] if math.isfinite(worst[0]) else margin
+            if measure(exact, t, q) < margin + step / 2.0:
+                # prove (or refute) the margin between this state and its neighbours
+                for neighbour in (index - 1, index + 1):
+                    if 0 <= neighbour < len(states):
+                        t2, q2 = states[neighbour]
+                        for f in np.linspace(0.0, 1.0, 9)[1:-1]:
+                            measure(exact, t + (t2 - t) * f, q + (q2 - q) * f)
+    value = worst[0] if math.isfinite(worst[0]) else margin + step / 2.0
     return CheckResult("clearance", value >= margin - 1e-9, value, margin, "m", worst[1],
-                       f"states at most {CLEARANCE_STEP_M * 1000:.0f} mm of robot motion apart; "
+                       f"checked states at most {step * 1000:.0f} mm of robot motion apart; "
                        "allowed touches excluded")
 
 
-def all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> list[CheckResult]:
-    return (joint_limit_checks(robot, traj) + held_quality_checks(robot, cell, traj)
-            + task_checks(robot, cell, traj, tasks) + vertical_line_checks(robot, cell, traj)
-            + [clearance_check(robot, cell, traj, tasks)])
+def all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
+               stored_derivatives: bool = True) -> list[CheckResult]:
+    return (joint_limit_checks(robot, traj) + derivative_agreement_checks(robot, traj, stored_derivatives)
+            + held_quality_checks(robot, cell, traj) + task_checks(robot, cell, traj, tasks)
+            + vertical_line_checks(robot, cell, traj) + [clearance_check(robot, cell, traj, tasks)])

@@ -1,0 +1,152 @@
+"""Validate a trajectory against a cell: structure first, then every physical and task check."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from palplan.cellfile.load import load_cell
+from palplan.cellfile.pattern import BoxTask, box_tasks
+from palplan.cellfile.schema import Cell
+from palplan.errors import CellError, TrajectoryReadError
+from palplan.export.csv_file import COLUMNS
+from palplan.robot.model import RobotModel, load_robot
+from palplan.types import Trajectory
+from palplan.validate.checks import CheckResult, all_checks
+from palplan.validate.derivatives import fd_acceleration, fd_velocity
+from palplan.validate.derive import events_from_box_column, scene_segments
+from palplan.validate.read import POSITION_COLUMNS, RawTrajectory, read_trajectory
+
+PERIOD_TOLERANCE_S = 1e-6
+MINIMAL_COLUMNS = ["t", *POSITION_COLUMNS]
+
+
+@dataclass
+class ValidationReport:
+    trajectory_path: str
+    cell_path: str
+    samples: int
+    duration: float
+    checks: list[CheckResult]
+    skipped: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks) and not self.skipped
+
+
+def structure_checks(raw: RawTrajectory, cell: Cell) -> list[CheckResult]:
+    header = raw.header
+    missing = [c for c in MINIMAL_COLUMNS if c not in header]
+    full = header == list(COLUMNS)
+    accepted = full or header in (MINIMAL_COLUMNS, MINIMAL_COLUMNS + ["box"])
+    detail = (f"missing {', '.join(missing)}" if missing else
+              "-" if accepted else f"header {','.join(header)[:120]}")
+    results = [CheckResult("structure: columns", accepted, float(len(missing)), 0.0, "missing", detail,
+                           "the CSV contract, or t,q1..q6 (and box)")]
+    results.append(CheckResult("structure: numbers", not raw.problems and bool(raw.rows), float(len(raw.problems)),
+                               0.0, "bad rows", (raw.problems[0] if raw.problems else
+                                                 "-" if raw.rows else "no samples")[:200],
+                               "every row complete, every value a finite number"))
+    t = raw.column("t")
+    if t is None or len(t) < 2 or not np.all(np.isfinite(t)):
+        results.append(CheckResult("structure: time", False, math.nan, 0.0, "s", "no usable time column",
+                                   "from 0, strictly increasing"))
+        return results
+    steps = np.diff(t)
+    backwards = np.flatnonzero(steps <= 0)
+    time_ok = abs(t[0]) <= 1e-12 and backwards.size == 0
+    where = (f"t[0] = {t[0]:.6g} s" if abs(t[0]) > 1e-12 else
+             f"row {backwards[0] + 3}: t goes from {t[backwards[0]]:.6f} to {t[backwards[0] + 1]:.6f} s"
+             if backwards.size else "-")
+    results.append(CheckResult("structure: time", time_ok, float(t[0]), 0.0, "s", where,
+                               "from 0, strictly increasing"))
+    period = cell.motion.sample_period
+    deviation = np.abs(steps - period)
+    k = int(np.argmax(deviation))
+    results.append(CheckResult("structure: sample period", bool(deviation[k] <= PERIOD_TOLERANCE_S),
+                               float(steps[k]), period, "s",
+                               f"between t={t[k]:.6f} and {t[k + 1]:.6f} s" if deviation[k] > PERIOD_TOLERANCE_S
+                               else "-", f"every step {period} s within {PERIOD_TOLERANCE_S} s (no gaps)"))
+    box = raw.column("box")
+    if box is not None and np.all(np.isfinite(box)):
+        count = cell.pallet.layers * len(cell.pallet.stacks_xy)
+        bad = np.flatnonzero((box != np.round(box)) | (box < -1) | (box >= count))
+        results.append(CheckResult("structure: box column", bad.size == 0, float(bad.size), 0.0, "bad values",
+                                   f"row {bad[0] + 2}: box = {box[bad[0]]:g}" if bad.size else "-",
+                                   f"-1 or a box index 0..{count - 1}"))
+    return results
+
+
+def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
+                        tasks: list[BoxTask]) -> tuple[Trajectory, bool]:
+    t = raw.column("t")
+    q = np.column_stack([raw.column(c) for c in POSITION_COLUMNS])
+    h = cell.motion.sample_period
+    stored = all(c in raw.header for c in COLUMNS[7:19])
+    if stored:
+        qd = np.column_stack([raw.column(c) for c in COLUMNS[7:13]])
+        qdd = np.column_stack([raw.column(c) for c in COLUMNS[13:19]])
+    else:
+        qd, qdd = fd_velocity(q, h), fd_acceleration(q, h)
+    box_column = raw.column("box")
+    box = np.full(len(t), -1, dtype=int) if box_column is None else box_column.astype(int)
+    events = events_from_box_column(robot, cell, t, q, box)
+    segments = scene_segments(robot, cell, tasks, t, q, box)
+    return Trajectory(times=t, positions=q, velocities=qd, accelerations=qdd, box=box,
+                      events=tuple(events), segments=tuple(segments)), stored
+
+
+def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bool = True) -> list[CheckResult]:
+    """All checks of an in-memory trajectory, with events and scenes derived from its samples."""
+    tasks = box_tasks(cell)
+    derived = Trajectory(times=traj.times, positions=traj.positions, velocities=traj.velocities,
+                         accelerations=traj.accelerations, box=traj.box,
+                         events=tuple(events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)),
+                         segments=tuple(scene_segments(robot, cell, tasks, traj.times, traj.positions, traj.box)))
+    return all_checks(robot, cell, derived, tasks, stored)
+
+
+def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
+    """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json)."""
+    if cell_path:
+        return cell_path
+    metadata = raw.metadata
+    if metadata is None:
+        sibling = Path(raw.path).with_suffix(".json")
+        if sibling.exists():
+            try:
+                metadata = read_trajectory(str(sibling)).metadata
+            except TrajectoryReadError:
+                metadata = None
+    recorded = (metadata or {}).get("cell", {}).get("file") if isinstance(metadata, dict) else None
+    if not recorded:
+        raise TrajectoryReadError(f"{raw.path}: no cell recorded with it; name one with --cell")
+    # recorded as given to `palplan plan`: relative to where it ran, which is often a parent
+    # of the output folder
+    for base in [Path.cwd(), *Path(raw.path).resolve().parents]:
+        if (base / recorded).exists():
+            return str(base / recorded) if base != Path.cwd() else str(recorded)
+    return str(recorded)
+
+
+def validate_file(trajectory_path: str, cell_path: str | None = None) -> ValidationReport:
+    """Raises TrajectoryReadError or CellError when the files cannot be read (exit 2)."""
+    raw = read_trajectory(trajectory_path)
+    resolved = resolve_cell(raw, cell_path)
+    cell = load_cell(resolved)
+    robot = load_robot(cell)
+    structure = structure_checks(raw, cell)
+    count = len(raw.rows)
+    if not all(c.ok for c in structure):
+        return ValidationReport(trajectory_path, resolved, count, 0.0, structure,
+                                skipped="the other checks need a sound structure")
+    traj, stored = trajectory_from_raw(raw, robot, cell, box_tasks(cell))
+    checks = structure + all_checks(robot, cell, traj, box_tasks(cell), stored)
+    return ValidationReport(trajectory_path, resolved, count, float(traj.times[-1]), checks)
+
+
+__all__ = ["CellError", "ValidationReport", "check_trajectory", "validate_file"]

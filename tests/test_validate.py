@@ -1,0 +1,184 @@
+"""`palplan validate`: a clean plan passes; each mutation of it is caught by the check that names it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from palplan.cli import main
+from palplan.export.csv_file import COLUMNS
+from palplan.validate.run import validate_file
+from tests.conftest import DEFAULT_CELL
+
+H = 0.004
+
+
+def _write(tmp_path, header, data, name="mutant.csv"):
+    lines = [",".join(header)]
+    for row in data:
+        lines.append(",".join("nan" if np.isnan(v) else f"{v:.12g}" for v in row))
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _failed(path) -> set[str]:
+    report = validate_file(str(path), str(DEFAULT_CELL))
+    return {c.name for c in report.checks if not c.ok}
+
+
+def _event_sample(data, box, kind):
+    column = data[:, -1]
+    for k in range(1, len(column)):
+        if kind == "release" and column[k - 1] == box and column[k] == -1:
+            return k
+        if kind == "grasp" and column[k - 1] == -1 and column[k] == box:
+            return k
+    raise AssertionError("no such event")
+
+
+def _bump(count: int) -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(np.linspace(0.0, 2 * np.pi, count))
+
+
+def test_clean_plan_passes_and_exits_0(plan_dir, capsys):
+    assert main(["validate", str(plan_dir / "trajectory.csv"), "--cell", str(DEFAULT_CELL)]) == 0
+    out = capsys.readouterr().out
+    assert "FAIL" not in out and "clearance" in out
+    assert main(["validate", str(plan_dir / "trajectory.json"), "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["ok"] and {c["name"] for c in document["checks"]} >= {"joint jerk", "clearance", "box tilt"}
+
+
+def test_hand_written_positions_only(plan_csv, tmp_path):
+    header, data = plan_csv
+    keep = [header.index(c) for c in ["t", "q1", "q2", "q3", "q4", "q5", "q6", "box"]]
+    path = _write(tmp_path, [header[k] for k in keep], data[:, keep])
+    report = validate_file(str(path), str(DEFAULT_CELL))
+    assert report.ok, [c.line() for c in report.checks if not c.ok]
+    no_box = _write(tmp_path, ["t", "q1", "q2", "q3", "q4", "q5", "q6"], data[:, :7], "no_box.csv")
+    failed = _failed(no_box)
+    assert failed == {"task: sequence", "task: at rest for the dwell", "vertical approach and retreat"}
+
+
+MUTATIONS = {}
+
+
+def mutation(check):
+    def register(fn):
+        MUTATIONS[fn.__name__] = (fn, check)
+        return fn
+    return register
+
+
+@mutation("joint velocity")
+def time_compressed(header, data):
+    fast = data[::3].copy()
+    fast[:, 0] = np.arange(len(fast)) * H
+    return header, fast
+
+
+@mutation("joint acceleration")
+def acceleration_spike(header, data):
+    data[5000, 1] += 1e-3
+    return header, data
+
+
+@mutation("joint jerk")
+def jerk_spike(header, data):
+    # +-0.5 rad/s^2 for 40 ms each: the acceleration stays small, its steps are 125 rad/s^3 / 4 ms
+    a = np.concatenate([np.full(10, 0.5), np.full(10, -0.5)])
+    dq = np.cumsum(np.cumsum(a) * H) * H
+    data[3000:3020, 2] += dq
+    data[3020:, 2] += dq[-1]
+    return header, data
+
+
+@mutation("joint position")
+def position_breach(header, data):
+    k = 2000
+    data[k - 50:k + 50, 5] += (2.0944 + 0.01 - data[k, 5]) * _bump(100)
+    return header, data
+
+
+@mutation("clearance")
+def pushed_into_pallet(header, data):
+    k = _event_sample(data, 0, "release")
+    data[k + 5:k + 45, 2] += 0.08 * _bump(40)  # A2 forward: the tool dips into the box below it
+    return header, data
+
+
+@mutation("box tilt")
+def box_tilted_in_transit(header, data):
+    k = _event_sample(data, 0, "grasp") + 400
+    data[k:k + 100, 5] += np.radians(5.0) * _bump(100)
+    return header, data
+
+
+@mutation("structure: time")
+def time_backwards(header, data):
+    data[[100, 101], 0] = data[[101, 100], 0]
+    return header, data
+
+
+@mutation("structure: numbers")
+def a_nan(header, data):
+    data[700, 3] = np.nan
+    return header, data
+
+
+@mutation("structure: columns")
+def missing_column(header, data):
+    k = header.index("qd3")
+    return header[:k] + header[k + 1:], np.delete(data, k, axis=1)
+
+
+@mutation("structure: sample period")
+def wrong_period(header, data):
+    data[:, 0] *= 1.25
+    return header, data
+
+
+@mutation("task: box poses")
+def released_off_slot(header, data):
+    k = _event_sample(data, 2, "release")
+    data[k - 30:k, -1] = -1  # let go 30 samples early, above the slot
+    return header, data
+
+
+@mutation("stored velocities")
+def lying_derivatives(header, data):
+    data[:, header.index("qd1")] *= 1.5
+    return header, data
+
+
+@pytest.mark.parametrize("name", sorted(MUTATIONS))
+def test_each_mutation_is_caught_by_its_check(plan_csv, tmp_path, name):
+    header, data = plan_csv
+    fn, check = MUTATIONS[name]
+    new_header, new_data = fn(list(header), data.copy())
+    assert check in _failed(_write(tmp_path, new_header, new_data))
+
+
+def test_truncated_file(plan_dir, tmp_path):
+    text = (plan_dir / "trajectory.csv").read_text()
+    path = tmp_path / "cut.csv"
+    path.write_text(text[: len(text) // 2 - 7])
+    assert "structure: numbers" in _failed(path)
+
+
+def test_unreadable_inputs_exit_2(tmp_path, capsys):
+    missing = tmp_path / "nothing.csv"
+    assert main(["validate", str(missing), "--cell", str(DEFAULT_CELL)]) == 2
+    junk = tmp_path / "junk.csv"
+    junk.write_bytes(b"hello,world\n1,2\n")
+    assert main(["validate", str(junk), "--cell", str(DEFAULT_CELL)]) == 2
+    assert main(["validate", str(junk)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("palplan: error:") == 3
+
+
+def test_csv_columns_are_the_contract():
+    assert COLUMNS[0] == "t" and COLUMNS[-1] == "box" and len(COLUMNS) == 20
