@@ -19,6 +19,14 @@ def build_parser() -> argparse.ArgumentParser:
     plan = sub.add_parser("plan", help="plan a cell and write out/<cell>/trajectory.csv and .json")
     plan.add_argument("cell", help="cell description (TOML)")
     plan.add_argument("--out", default="out", help="output folder (default: out)")
+    export = sub.add_parser("export-mcap", help="write a Foxglove MCAP of a palplan trajectory")
+    export.add_argument("trajectory", help="palplan trajectory JSON (or CSV)")
+    export.add_argument("--out", help="MCAP file (default: beside the trajectory, .mcap)")
+    export.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
+    plot = sub.add_parser("plot", help="write PNG plots of a trajectory")
+    plot.add_argument("trajectory", help="trajectory JSON or CSV")
+    plot.add_argument("--out", required=True, help="folder for the PNG files")
+    plot.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
     validate = sub.add_parser("validate", help="check a trajectory file against the cell's limits and task")
     validate.add_argument("trajectory", help="trajectory CSV (t,q1..q6[,qd..,qdd..][,box]) or palplan JSON")
     validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
@@ -29,8 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _plan(args: argparse.Namespace) -> int:
     from palplan.export.atomic import write_files_atomically
     from palplan.export.csv_file import csv_bytes
-    from palplan.export.json_file import json_bytes, trajectory_document
+    from palplan.export.json_file import as_exported, json_bytes, trajectory_document
+    from palplan.export.mcap_file import mcap_bytes
     from palplan.pipeline import plan
+    from palplan.plot import plot_files
 
     began = time.perf_counter()
     result = plan(args.cell)
@@ -39,7 +49,12 @@ def _plan(args: argparse.Namespace) -> int:
     document = trajectory_document(traj, result.cell, result.robot, __version__, summary)
     started = time.perf_counter()
     target = Path(args.out) / result.cell.name
-    write_files_atomically(target, {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document)})
+    # replay and plots are made from the samples as exported, so they match what other tools read
+    exported = as_exported(traj)
+    files = {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document),
+             "trajectory.mcap": mcap_bytes(exported, result.cell, result.robot, result.tasks, summary)}
+    files |= plot_files(exported, result.robot, result.cell, [(s.kind, s.start, s.end) for s in traj.segments])
+    write_files_atomically(target, files)
     result.stage_seconds["export"] = time.perf_counter() - started
     print(f"palplan {__version__}: {result.cell.path} -> {target}/")
     print(f"  boxes placed     {summary['boxes_placed']}")
@@ -53,6 +68,32 @@ def _plan(args: argparse.Namespace) -> int:
     for stage, seconds in result.stage_seconds.items():
         print(f"    {stage:16} {seconds:8.3f} s")
     print(f"    {'total':16} {time.perf_counter() - began:8.3f} s")
+    return 0
+
+
+def _export_mcap(args: argparse.Namespace) -> int:
+    from palplan.export.atomic import write_files_atomically
+    from palplan.export.mcap_file import mcap_bytes
+    from palplan.trajectory.load import load_trajectory_file
+
+    loaded = load_trajectory_file(args.trajectory, args.cell)
+    target = Path(args.out) if args.out else Path(args.trajectory).with_suffix(".mcap")
+    summary = (loaded.metadata or {}).get("summary") or {"duration_s": loaded.trajectory.duration}
+    data = mcap_bytes(loaded.trajectory, loaded.cell, loaded.robot, loaded.tasks, summary)
+    write_files_atomically(target.parent if str(target.parent) else Path("."), {target.name: data})
+    print(f"palplan: wrote {target} ({len(data)} bytes)")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from palplan.export.atomic import write_files_atomically
+    from palplan.plot import plot_files
+    from palplan.trajectory.load import load_trajectory_file
+
+    loaded = load_trajectory_file(args.trajectory, args.cell)
+    files = plot_files(loaded.trajectory, loaded.robot, loaded.cell, loaded.segments)
+    write_files_atomically(Path(args.out), files)
+    print(f"palplan: wrote {len(files)} plots into {args.out}/: {', '.join(files)}")
     return 0
 
 
@@ -72,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             return _plan(args)
         if args.command == "validate":
             return _validate(args)
+        if args.command == "export-mcap":
+            return _export_mcap(args)
+        if args.command == "plot":
+            return _plot(args)
     except (CellError, TrajectoryReadError) as exc:
         print(f"palplan: error: {exc}", file=sys.stderr)
         return 2

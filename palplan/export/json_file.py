@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,8 +22,19 @@ def _pose(pose: np.ndarray) -> dict:
             "quaternion_wxyz": [round(float(v), 12) for v in quaternion_wxyz(pose[:3, :3])]}
 
 
+def _rounded(array: np.ndarray) -> np.ndarray:
+    """Values as the files carry them (12 significant digits)."""
+    return np.vectorize(lambda v: float(f"{v:.12g}"))(array) if array.size else array
+
+
 def _floats(array: np.ndarray) -> list:
-    return np.vectorize(lambda v: float(f"{v:.12g}"))(array).tolist()
+    return _rounded(array).tolist()
+
+
+def as_exported(traj: Trajectory) -> Trajectory:
+    """The trajectory with its samples rounded as the CSV and JSON files carry them."""
+    return replace(traj, times=_rounded(traj.times), positions=_rounded(traj.positions),
+                   velocities=_rounded(traj.velocities), accelerations=_rounded(traj.accelerations))
 
 
 def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version: str,

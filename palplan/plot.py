@@ -1,0 +1,128 @@
+"""Pictures of a plan: joint positions, velocities, accelerations and jerks against their limits,
+the box while held, and a timeline of the cycle (in the spirit of the report's figures 4-6)."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from palplan.cellfile.schema import Cell  # noqa: E402
+from palplan.geometry import tilt_angle  # noqa: E402
+from palplan.robot.kinematics import tool_pose  # noqa: E402
+from palplan.robot.model import RobotModel  # noqa: E402
+from palplan.types import Trajectory  # noqa: E402
+from palplan.validate.derivatives import fd_acceleration, fd_jerk  # noqa: E402
+
+SEGMENT_COLORS = {"retreat": "#4c9be8", "transit": "#f0a030", "approach": "#3cb371", "dwell": "#888888",
+                  "held": "#f0a030", "free": "#cccccc"}
+
+
+def _png(figure) -> bytes:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=90, metadata={"Software": None})
+    plt.close(figure)
+    return buffer.getvalue()
+
+
+def _events(ax, traj: Trajectory) -> None:
+    for event in traj.events:
+        ax.axvline(event.time, color="#3cb371" if event.kind == "grasp" else "#d9534f", lw=0.6, alpha=0.6)
+
+
+def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times: np.ndarray, lower: np.ndarray,
+                  upper: np.ndarray, title: str, unit: str) -> bytes:
+    figure, axes = plt.subplots(3, 2, figsize=(13, 8), sharex=True)
+    for j, ax in enumerate(axes.flat):
+        ax.plot(times, values[:, j], lw=1.0, color="#1f4e79")
+        for bound in (lower[j], upper[j]):
+            ax.axhline(bound, color="#d9534f", ls="--", lw=1.0)
+        peak = float(np.max(np.abs(values[:, j])))
+        span = max(abs(lower[j]), abs(upper[j]))
+        ax.set_title(f"A{j + 1} ({robot.joint_names[j]}): peak {peak:.3g} {unit}, "
+                     f"{100 * peak / span:.0f} % of limit", fontsize=9)
+        ax.set_ylabel(unit)
+        _events(ax, traj)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    figure.suptitle(f"{title} (dashed: limits; green/red lines: grasps/releases)")
+    figure.tight_layout()
+    return _png(figure)
+
+
+def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
+    poses = np.array([tool_pose(robot, q) for q in traj.positions])
+    tips = poses[:, :3, 3]
+    held = traj.box >= 0
+    h = traj.period
+    tilt = np.degrees([tilt_angle(p[:3, :3], up=False) for p in poses])
+    acc = np.linalg.norm(fd_acceleration(tips, h), axis=1)
+    jerk = np.linalg.norm(fd_jerk(tips, h), axis=1)[1:]
+    figure, axes = plt.subplots(3, 1, figsize=(13, 8), sharex=True)
+    rows = ((tilt, math.degrees(cell.motion.tilt_max), "tilt (deg)"),
+            (acc, cell.motion.box_acceleration_max, "acceleration (m/s^2)"),
+            (jerk[: len(traj.times)], cell.motion.box_jerk_max, "jerk (m/s^3)"))
+    for ax, (values, limit, label) in zip(axes, rows):
+        ax.plot(traj.times, np.where(held, values, np.nan), lw=1.0, color="#1f4e79", label="box held")
+        ax.plot(traj.times, np.where(held, np.nan, values), lw=0.8, color="#bbbbbb", label="no box")
+        ax.axhline(limit, color="#d9534f", ls="--", lw=1.0, label="limit while held")
+        peak = float(np.max(np.where(held, values, 0.0)))
+        ax.set_title(f"box {label}: peak while held {peak:.3g} (limit {limit:g})", fontsize=9)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        _events(ax, traj)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    figure.suptitle("The box (tool tip) while carried")
+    figure.tight_layout()
+    return _png(figure)
+
+
+def _timeline_figure(traj: Trajectory, segments: list[tuple[str, float, float]]) -> bytes:
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(13, 3.8), sharex=True, height_ratios=[1, 2])
+    for kind, start, end in segments:
+        top.barh(0, end - start, left=start, color=SEGMENT_COLORS.get(kind, "#999999"), edgecolor="none")
+    kinds = [k for k in SEGMENT_COLORS if any(s[0] == k for s in segments)]
+    top.legend([plt.Rectangle((0, 0), 1, 1, color=SEGMENT_COLORS[k]) for k in kinds], kinds, loc="upper right",
+               fontsize=8, ncol=len(kinds), bbox_to_anchor=(1.0, 1.6))
+    top.set_yticks([])
+    top.set_title(f"Cycle: {len([e for e in traj.events if e.kind == 'release'])} boxes in {traj.duration:.2f} s "
+                  "(G = grasp, R = release)", loc="left")
+    bottom.step(traj.times, traj.box + 1, where="post", color="#1f4e79", lw=1.2)
+    for event in traj.events:
+        bottom.annotate(f"{event.kind[0].upper()}{event.box + 1}", (event.time, event.box + 1.15), fontsize=7,
+                        ha="center")
+        bottom.axvline(event.time, color="#3cb371" if event.kind == "grasp" else "#d9534f", lw=0.6, alpha=0.6)
+    bottom.set_ylabel("box held\n(0 = none)")
+    bottom.set_ylim(-0.3, float(max(traj.box.max(), 0)) + 1.8)
+    bottom.set_xlabel("t (s)")
+    bottom.grid(alpha=0.3)
+    figure.tight_layout()
+    return _png(figure)
+
+
+def plot_files(traj: Trajectory, robot: RobotModel, cell: Cell,
+               segments: list[tuple[str, float, float]]) -> dict[str, bytes]:
+    """PNG name -> bytes."""
+    h = traj.period
+    jerk = fd_jerk(traj.positions, h)
+    jerk_times = np.concatenate([[traj.times[0] - h / 2], traj.times + h / 2])
+    return {
+        "joint_positions.png": _joint_figure(traj, robot, traj.positions, traj.times, robot.lower, robot.upper,
+                                             "Joint positions", "rad"),
+        "joint_velocities.png": _joint_figure(traj, robot, traj.velocities, traj.times, -robot.velocity_limit,
+                                              robot.velocity_limit, "Joint velocities", "rad/s"),
+        "joint_accelerations.png": _joint_figure(traj, robot, traj.accelerations, traj.times,
+                                                 -robot.acceleration_limit, robot.acceleration_limit,
+                                                 "Joint accelerations", "rad/s^2"),
+        "joint_jerks.png": _joint_figure(traj, robot, jerk, jerk_times, -robot.jerk_limit, robot.jerk_limit,
+                                         "Joint jerks (finite differences of positions)", "rad/s^3"),
+        "box.png": _box_figure(traj, robot, cell),
+        "timeline.png": _timeline_figure(traj, segments),
+    }
