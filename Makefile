@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: plan test lint clean
+.PHONY: plan test bench lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,9 @@ plan: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check palplan tests
 	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 3 --out out
 
 lint: $(STAMP)
 	$(BIN)/ruff check palplan tests
