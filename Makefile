@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+THREE := node_modules/three/build/three.module.js
 
 .PHONY: plan test bench lint clean
 
@@ -14,10 +15,15 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-plan: $(STAMP)
+# three.js for the replay page, from the npm registry, pinned by package-lock.json
+$(THREE): package.json package-lock.json
+	npm ci --silent --no-audit --no-fund
+	touch $(THREE)
+
+plan: $(STAMP) $(THREE)
 	$(BIN)/palplan plan cell/default.toml --out out
 
-test: $(STAMP)
+test: $(STAMP) $(THREE)
 	$(BIN)/ruff check palplan tests
 	$(BIN)/python -m pytest -q
 

@@ -27,6 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("trajectory", help="trajectory JSON or CSV")
     plot.add_argument("--out", required=True, help="folder for the PNG files")
     plot.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
+    replay = sub.add_parser("replay", help="write a self-contained replay page (HTML) of a palplan trajectory")
+    replay.add_argument("trajectory", help="palplan trajectory JSON (or CSV)")
+    replay.add_argument("--out", help="HTML file (default: replay.html beside the trajectory)")
+    replay.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
     validate = sub.add_parser("validate", help="check a trajectory file against the cell's limits and task")
     validate.add_argument("trajectory", help="trajectory CSV (t,q1..q6[,qd..,qdd..][,box]) or palplan JSON")
     validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
@@ -41,6 +45,7 @@ def _plan(args: argparse.Namespace) -> int:
     from palplan.export.mcap_file import mcap_bytes
     from palplan.pipeline import plan
     from palplan.plot import plot_files
+    from palplan.replay.page import replay_html
 
     began = time.perf_counter()
     result = plan(args.cell)
@@ -53,7 +58,9 @@ def _plan(args: argparse.Namespace) -> int:
     exported = as_exported(traj)
     files = {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document),
              "trajectory.mcap": mcap_bytes(exported, result.cell, result.robot, result.tasks, summary)}
-    files |= plot_files(exported, result.robot, result.cell, [(s.kind, s.start, s.end) for s in traj.segments])
+    segments = [(s["kind"], s["start_s"], s["end_s"], s["box"]) for s in document["segments"]]
+    files |= plot_files(exported, result.robot, result.cell, segments)
+    files["replay.html"] = replay_html(exported, result.cell, result.robot, result.tasks, segments)
     write_files_atomically(target, files)
     result.stage_seconds["export"] = time.perf_counter() - started
     print(f"palplan {__version__}: {result.cell.path} -> {target}/")
@@ -97,6 +104,19 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from palplan.export.atomic import write_files_atomically
+    from palplan.replay.page import replay_html
+    from palplan.trajectory.load import load_trajectory_file
+
+    loaded = load_trajectory_file(args.trajectory, args.cell)
+    target = Path(args.out) if args.out else Path(args.trajectory).with_name("replay.html")
+    data = replay_html(loaded.trajectory, loaded.cell, loaded.robot, loaded.tasks, loaded.segments)
+    write_files_atomically(target.parent, {target.name: data})
+    print(f"palplan: wrote {target} ({len(data) / 1e6:.1f} MB); open it in a browser")
+    return 0
+
+
 def _validate(args: argparse.Namespace) -> int:
     from palplan.validate.report import report_json, report_text
     from palplan.validate.run import validate_file
@@ -117,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
             return _export_mcap(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "replay":
+            return _replay(args)
     except (CellError, TrajectoryReadError) as exc:
         print(f"palplan: error: {exc}", file=sys.stderr)
         return 2

@@ -84,9 +84,9 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
     return _png(figure)
 
 
-def _timeline_figure(traj: Trajectory, segments: list[tuple[str, float, float]]) -> bytes:
+def _timeline_figure(traj: Trajectory, segments: list[tuple]) -> bytes:
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(13, 3.8), sharex=True, height_ratios=[1, 2])
-    for kind, start, end in segments:
+    for kind, start, end, *_ in segments:
         top.barh(0, end - start, left=start, color=SEGMENT_COLORS.get(kind, "#999999"), edgecolor="none")
     kinds = [k for k in SEGMENT_COLORS if any(s[0] == k for s in segments)]
     top.legend([plt.Rectangle((0, 0), 1, 1, color=SEGMENT_COLORS[k]) for k in kinds], kinds, loc="upper right",
@@ -107,8 +107,7 @@ def _timeline_figure(traj: Trajectory, segments: list[tuple[str, float, float]])
     return _png(figure)
 
 
-def plot_files(traj: Trajectory, robot: RobotModel, cell: Cell,
-               segments: list[tuple[str, float, float]]) -> dict[str, bytes]:
+def plot_files(traj: Trajectory, robot: RobotModel, cell: Cell, segments: list[tuple]) -> dict[str, bytes]:
     """PNG name -> bytes."""
     h = traj.period
     jerk = fd_jerk(traj.positions, h)

@@ -56,6 +56,6 @@ def test_follower_keeps_its_limits_and_ends_at_rest(length, speed, acc, jerk, se
     h = 0.004
     assert np.max(np.abs(fd_acceleration(s[:, None], h))) <= acc * (1 + 1e-6)
     assert np.max(np.abs(fd_jerk(s[:, None], h))) <= jerk * (1 + 1e-6)
-    # under the caps it was given (the floor aside)
+    # under the caps it was given, but for what one jerk ramp can add (a^2 / j) and the floor
     floor = max(1e-3, 0.02 * envelope.max())
-    assert np.all(sd <= np.maximum(np.interp(s, grid, caps), floor) * 1.001 + 1e-9)
+    assert np.all(sd <= np.maximum(np.interp(s, grid, caps), floor) + acc * acc / jerk + 1e-9)

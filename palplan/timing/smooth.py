@@ -71,7 +71,8 @@ def follow_envelope(grid: np.ndarray, envelope: np.ndarray, max_acceleration: np
                 out.pass_to_input(inp)
                 continue
             stopping = _start_stop(inp, True)
-        inp.max_velocity = [max(limit, sd, floor)]
+        # the profile here, not the lowest ahead (that is 0 at the end): above it Ruckig slows down first
+        inp.max_velocity = [max(floor, float(envelope[here]))]
         inp.max_acceleration, inp.max_jerk = [float(acc_rest[here])], [float(jerk_rest[here])]
         result = otg.update(inp, out)
         if result not in (Result.Working, Result.Finished):

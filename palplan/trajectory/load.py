@@ -20,7 +20,7 @@ class LoadedTrajectory:
     robot: RobotModel
     tasks: list[BoxTask]
     trajectory: Trajectory
-    segments: list[tuple[str, float, float]]  # (kind, start, end): the file's own, or held/free
+    segments: list[tuple[str, float, float, int]]  # (kind, start, end, box): the file's own, or held/free
     metadata: dict | None
 
 
@@ -36,7 +36,8 @@ def load_trajectory_file(path: str, cell_path: str | None = None) -> LoadedTraje
     traj, _ = trajectory_from_raw(raw, robot, cell, tasks)
     recorded = (raw.metadata or {}).get("segments")
     if isinstance(recorded, list) and recorded:
-        segments = [(str(s["kind"]), float(s["start_s"]), float(s["end_s"])) for s in recorded]
+        segments = [(str(s["kind"]), float(s["start_s"]), float(s["end_s"]), int(s.get("box", -1)))
+                    for s in recorded]
     else:
-        segments = [(s.kind, s.start, s.end) for s in traj.segments]
+        segments = [(s.kind, s.start, s.end, s.box) for s in traj.segments]
     return LoadedTrajectory(cell, robot, tasks, traj, segments, raw.metadata)
