@@ -45,3 +45,11 @@ def test_jacobian_matches_finite_differences(robot, q):
         dq[j] = h
         diff = (tool_pose(robot, q + dq)[:3, 3] - tool_pose(robot, q - dq)[:3, 3]) / (2 * h)
         assert np.allclose(jac[:3, j], diff, atol=1e-6)
+
+
+def test_kuka_home_points_the_tool_forward(robot):
+    """KUKA HOME {0, -90, 90, 0, 0, 0} deg: upper arm up, forearm and tool straight forward."""
+    pose = tool_pose(robot, np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0]))
+    expected = [A1A2 + FOREARM + FLANGE + GRIPPER, 0.0, BASE_Z + H2 + UPPER + OFFSET]
+    assert np.allclose(pose[:3, 3], expected, atol=1e-12)
+    assert np.allclose(pose[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)
