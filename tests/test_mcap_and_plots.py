@@ -84,7 +84,7 @@ def test_topics_counts_and_time_range(mcap_read, plan_json):
     counts = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
     duration = plan_json["summary"]["duration_s"]
     assert counts["/tf"] == counts["/joint_states"] >= duration / 0.02
-    assert counts["/events"] == 12
+    assert counts["/events"] == 12 + 12  # grasps and releases, and the 12 dwells as waits
     assert summary.statistics.message_start_time == EPOCH_NS
     assert abs(summary.statistics.message_end_time - (EPOCH_NS + duration * 1e9)) < 1e3
     assert len(messages) == summary.statistics.message_count  # every message decoded with the file's schema

@@ -224,6 +224,23 @@ def previous_state(snapshots: list) -> tuple | None:
     return snapshots[-1][2] if snapshots else None
 
 
+def rest_stretches(traj: Trajectory, minimum_s: float = 0.05) -> list[tuple[int, int]]:
+    """(first sample, length in periods) of every stretch where no joint moves, at least minimum_s."""
+    still = np.max(np.abs(np.diff(traj.positions, axis=0)), axis=1) <= 1e-9
+    out = []
+    k = 0
+    while k < len(still):
+        if still[k]:
+            start = k
+            while k < len(still) and still[k]:
+                k += 1
+            if (k - start) * traj.period >= minimum_s - 1e-9:
+                out.append((start, k - start))
+        else:
+            k += 1
+    return out
+
+
 def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotModel, tasks: list[BoxTask]) -> None:
     tf = FrameTransformsChannel("/tf", context=context)
     joints = JointStatesChannel("/joint_states", context=context)
@@ -237,8 +254,10 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
     event_at: dict[int, list] = {}
     for event in traj.events:
         event_at.setdefault(int(round(event.time / traj.period)), []).append(event)
+    wait_at = {start: length for start, length in rest_stretches(traj)}
     limit_step = int(round(LIMITS_PERIOD_S / traj.period))
-    samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(range(0, len(traj.times), limit_step)))
+    samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(wait_at)
+                     | set(range(0, len(traj.times), limit_step)))
     for k in samples:
         t = float(traj.times[k])
         log_time = _ns(t)
@@ -251,6 +270,9 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
             events.log(Log(timestamp=_stamp(t), level=LogLevel.Info, name="palplan",
                            message=f"{event.kind} box {event.box + 1} at ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f})"),
                        log_time=log_time)
+        if k in wait_at:
+            events.log(Log(timestamp=_stamp(t), level=LogLevel.Info, name="palplan",
+                           message=f"wait: at rest for {wait_at[k] * traj.period:.3f} s"), log_time=log_time)
         if k % limit_step == 0:
             limits.log({name: {"lower": float(robot.lower[j]), "upper": float(robot.upper[j]),
                                "velocity": float(robot.velocity_limit[j]),
