@@ -16,26 +16,27 @@ def build_parser() -> argparse.ArgumentParser:
                                      description="Offline palletizing planner for a KUKA KR5 R850 cell.")
     parser.add_argument("--version", action="version", version=f"palplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    plan = sub.add_parser("plan", help="plan a cell and write out/<cell>/trajectory.csv and .json")
+    plan = sub.add_parser("plan", help="plan a cell and write out/<cell>/ (trajectory files, replay, plots)")
     plan.add_argument("cell", help="cell description (TOML)")
     plan.add_argument("--out", default="out", help="output folder (default: out)")
-    export = sub.add_parser("export-mcap", help="write a Foxglove MCAP of a palplan trajectory")
-    export.add_argument("trajectory", help="palplan trajectory JSON (or CSV)")
-    export.add_argument("--out", help="MCAP file (default: beside the trajectory, .mcap)")
-    export.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
-    plot = sub.add_parser("plot", help="write PNG plots of a trajectory")
-    plot.add_argument("trajectory", help="trajectory JSON or CSV")
-    plot.add_argument("--out", required=True, help="folder for the PNG files")
-    plot.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
-    replay = sub.add_parser("replay", help="write a self-contained replay page (HTML) of a palplan trajectory")
-    replay.add_argument("trajectory", help="palplan trajectory JSON (or CSV)")
-    replay.add_argument("--out", help="HTML file (default: replay.html beside the trajectory)")
-    replay.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
+    _file_command(sub, "export-mcap", "write a Foxglove MCAP of a palplan trajectory",
+                  "MCAP file (default: beside the trajectory, .mcap)")
+    _file_command(sub, "plot", "write PNG plots of a trajectory", "folder for the PNG files", out_required=True)
+    _file_command(sub, "replay", "write a self-contained replay page (HTML) of a palplan trajectory",
+                  "HTML file (default: replay.html beside the trajectory)")
     validate = sub.add_parser("validate", help="check a trajectory file against the cell's limits and task")
     validate.add_argument("trajectory", help="trajectory CSV (t,q1..q6[,qd..,qdd..][,box]) or palplan JSON")
     validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
     validate.add_argument("--json", action="store_true", help="print the report as one JSON document")
     return parser
+
+
+def _file_command(sub, name: str, help_text: str, out_help: str, out_required: bool = False) -> None:
+    """A command over one trajectory file: TRAJECTORY, --out, --cell."""
+    command = sub.add_parser(name, help=help_text)
+    command.add_argument("trajectory", help="palplan trajectory JSON (or CSV)")
+    command.add_argument("--out", required=out_required, help=out_help)
+    command.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
 
 
 def _plan(args: argparse.Namespace) -> int:

@@ -258,6 +258,7 @@ def _planner(reader: _Reader) -> PlannerSettings:
         padding=reader.number("planner.padding_m", min_value=0.0),
         check_step=reader.number("planner.check_step_m", positive=True),
         blend_length=reader.number("planner.blend_length_m", min_value=0.0),
+        line_point_spacing=reader.number("planner.line_point_spacing_m", positive=True),
         waypoint_spacing=reader.number("planner.waypoint_spacing_rad", positive=True),
         smoothing_half_width=reader.number("planner.smoothing_half_width_rad", min_value=0.0),
         smoothing_margin=reader.number("planner.smoothing_margin_m", min_value=0.0),

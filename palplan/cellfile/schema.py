@@ -87,6 +87,7 @@ class PlannerSettings:
     padding: float
     check_step: float
     blend_length: float
+    line_point_spacing: float
     waypoint_spacing: float
     smoothing_half_width: float
     smoothing_margin: float

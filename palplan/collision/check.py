@@ -6,7 +6,7 @@ import fcl
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask
-from palplan.collision.world import HELD_BOX, CollisionWorld, Scene
+from palplan.collision.world import CollisionWorld, Scene
 
 _REQUEST = fcl.CollisionRequest()
 _DIST_REQUEST = fcl.DistanceRequest(enable_signed_distance=True)
@@ -38,13 +38,12 @@ class SceneChecker:
         self.self_pairs = [(a, b) for a, b in world.self_pairs if a in present and b in present] if include_self else []
         self.self_objects = [(oa, ob) for a, b in self.self_pairs
                              for _, oa in world.self_bodies[a] for _, ob in world.self_bodies[b]]
-        world.place(world.robot_home_for_fixed(), list(world.fixed_links))
         self.calls = 0
 
     def valid(self, q: np.ndarray) -> bool:
         """True when no robot body comes within the world's inflation of an obstacle or of itself."""
         self.calls += 1
-        self.world.place(q, self.moving)
+        self.world.place(q, self.moving, with_self=bool(self.self_objects))
         self.robot_manager.update()
         data = fcl.CollisionData(request=_REQUEST)
         self.robot_manager.collide(self.env_manager, data, fcl.defaultCollisionCallback)
@@ -61,7 +60,7 @@ class SceneChecker:
 
     def clearances(self, q: np.ndarray) -> list[tuple[str, str, float]]:
         """(robot body, obstacle or body, signed distance) for every checked pair at q (m)."""
-        self.world.place(q, self.moving)
+        self.world.place(q, self.moving, with_self=bool(self.self_objects))
         allowed = {}
         for body, obstacle in self.scene.touching:
             allowed.setdefault(body, set()).add(obstacle)
@@ -79,11 +78,3 @@ class SceneChecker:
                     d = fcl.distance(oa, ob, _DIST_REQUEST, fcl.DistanceResult())
                     out.append((a, b, float(d)))
         return out
-
-
-def worst_clearance(checker: SceneChecker, q: np.ndarray) -> tuple[str, str, float]:
-    pairs = checker.clearances(q)
-    return min(pairs, key=lambda p: p[2])
-
-
-__all__ = ["HELD_BOX", "SceneChecker", "worst_clearance"]

@@ -89,16 +89,17 @@ class CollisionWorld:
                                                            fcl.Transform())) for p, _ in items]
                             for name, items in self.bodies.items()}
         self.body_frame = {name: name for name in self.link_prims} | {HELD_BOX: self.tool_frame}
-        # the fixed base link cannot move relative to the cell: it only takes part in self checks
-        self.fixed_links = {name for name in self.link_prims if self._is_root_link(name)}
+        # links on no joint (the URDF root) cannot move relative to the cell: placed once here,
+        # they only take part in self checks
+        frames = robot.model.frames
+        self.fixed_links = {name for name in self.link_prims
+                            if robot.model.existFrame(name) and frames[robot.model.getFrameId(name)].parentJoint == 0}
         allowed = cell.robot.allowed_self_pairs
         self.self_pairs = [(a, b) for a, b in combinations(sorted(self.bodies), 2)
                            if frozenset((a, b)) not in allowed]
         self._static = {o.name: self._obstacle_object(o) for o in cell.obstacles}
         self._box_objects: dict[str, fcl.CollisionObject] = {}
-
-    def _is_root_link(self, name: str) -> bool:
-        return name == self.robot.model.frames[1].name or name == "base_link"
+        self.place(np.zeros(robot.dof), sorted(self.fixed_links))
 
     @staticmethod
     def _obstacle_object(obstacle: Obstacle) -> fcl.CollisionObject:
@@ -127,16 +128,13 @@ class CollisionWorld:
             names.append(HELD_BOX)
         return names
 
-    def robot_home_for_fixed(self) -> np.ndarray:
-        """Any configuration places the fixed links; home is as good as any."""
-        return self.cell.robot.home
-
-    def place(self, q: np.ndarray, names: list[str] | None = None) -> None:
-        """Move the robot bodies' fcl objects (both margins) to configuration q."""
+    def place(self, q: np.ndarray, names: list[str] | None = None, with_self: bool = True) -> None:
+        """Move the robot bodies' fcl objects to configuration q (with_self: the self-check copies too)."""
         poses = link_poses(self.robot, q)
         for name in names or list(self.bodies):
             frame_pose = poses[self.body_frame[name]]
             for (prim, obj), (_, self_obj) in zip(self.bodies[name], self.self_bodies[name]):
                 transform = _transform(frame_pose @ prim.origin)
                 obj.setTransform(transform)
-                self_obj.setTransform(transform)
+                if with_self:
+                    self_obj.setTransform(transform)

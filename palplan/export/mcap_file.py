@@ -46,12 +46,14 @@ from palplan.geometry import quaternion_wxyz
 from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
-from palplan.validate.derive import events_from_box_column
+from palplan.validate.derive import box_states, events_from_box_column, rest_stretches
 
 EPOCH_NS = 1_700_000_000_000_000_000  # fixed start of the log, for deterministic files
 WORLD = "world"
 TF_PERIOD_S = 0.02  # 50 Hz, plus every event instant
 LIMITS_PERIOD_S = 0.5
+WAIT_SPEED_RAD_S = 1e-6  # a wait: no joint faster than this ...
+WAIT_MINIMUM_S = 0.05  # ... for at least this long
 ROBOT_COLOR = Color(r=0.96, g=0.47, b=0.0, a=1.0)
 GRIPPER_COLOR = Color(r=0.6, g=0.6, b=0.65, a=1.0)
 CELL_COLOR = Color(r=0.55, g=0.57, b=0.6, a=1.0)
@@ -194,50 +196,23 @@ def tf_sample_indices(traj: Trajectory) -> list[int]:
     return sorted(chosen)
 
 
-def box_snapshots(traj: Trajectory, cell: Cell, robot: RobotModel,
-                  tasks: list[BoxTask]) -> list[tuple[float, list[tuple[int, str, str, np.ndarray]]]]:
+def box_snapshots(traj: Trajectory, cell: Cell, tasks: list[BoxTask]
+                  ) -> list[tuple[float, list[tuple[int, str, str, np.ndarray]]]]:
     """Whenever a box changes: (time, [(box, where, frame, pose in that frame)]) for every box in view:
     waiting on the conveyor, held (locked to the tool frame), or on the pallet."""
     offset = box_in_tool_frame(cell)
     out = []
-    placed: list[int] = []
     previous = None
-    for k in range(len(traj.times)):
-        held = int(traj.box[k])
-        if previous is not None and previous >= 0 and held != previous:
-            placed.append(previous)
-        grasped = set(placed) | ({held} if held >= 0 else set())
-        waiting = next((t.index for t in tasks if t.index not in grasped), None) if held < 0 else None
-        state = (held, tuple(placed), waiting)
-        if state != previous_state(out):
-            boxes = [(i, "pallet", WORLD, tasks[i].place_pose) for i in placed]
-            if held >= 0:
-                boxes.append((held, "held", cell.robot.tool_frame, offset))
-            if waiting is not None:
-                boxes.append((waiting, "conveyor", WORLD, tasks[waiting].pick_pose))
-            out.append((float(traj.times[k]), boxes, state))
-        previous = held
-    return [(t, boxes) for t, boxes, _ in out]
-
-
-def previous_state(snapshots: list) -> tuple | None:
-    return snapshots[-1][2] if snapshots else None
-
-
-def rest_stretches(traj: Trajectory, minimum_s: float = 0.05) -> list[tuple[int, int]]:
-    """(first sample, length in periods) of every stretch where no joint moves, at least minimum_s."""
-    still = np.max(np.abs(np.diff(traj.positions, axis=0)), axis=1) <= 1e-9
-    out = []
-    k = 0
-    while k < len(still):
-        if still[k]:
-            start = k
-            while k < len(still) and still[k]:
-                k += 1
-            if (k - start) * traj.period >= minimum_s - 1e-9:
-                out.append((start, k - start))
-        else:
-            k += 1
+    for k, state in enumerate(box_states(traj.box, tasks)):
+        if state == previous:
+            continue
+        boxes = [(i, "pallet", WORLD, tasks[i].place_pose) for i in state.placed]
+        if state.held is not None:
+            boxes.append((state.held, "held", cell.robot.tool_frame, offset))
+        if state.waiting is not None:
+            boxes.append((state.waiting, "conveyor", WORLD, tasks[state.waiting].pick_pose))
+        out.append((float(traj.times[k]), boxes))
+        previous = state
     return out
 
 
@@ -249,12 +224,12 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
         "properties": {name: {"type": "object"} for name in robot.joint_names}})
     boxes = SceneUpdateChannel("/cell/boxes", context=context)
     events = LogChannel("/events", context=context)
-    snapshots = box_snapshots(traj, cell, robot, tasks)
+    snapshots = box_snapshots(traj, cell, tasks)
     snapshot_at = {int(round(t / traj.period)): b for t, b in snapshots}
     event_at: dict[int, list] = {}
     for event in traj.events:
         event_at.setdefault(int(round(event.time / traj.period)), []).append(event)
-    wait_at = {start: length for start, length in rest_stretches(traj)}
+    wait_at = dict(rest_stretches(traj.positions, traj.period, WAIT_SPEED_RAD_S, WAIT_MINIMUM_S))
     limit_step = int(round(LIMITS_PERIOD_S / traj.period))
     samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(wait_at)
                      | set(range(0, len(traj.times), limit_step)))

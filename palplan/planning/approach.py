@@ -13,15 +13,13 @@ from palplan.ik.solve import accepts, iterate_to_pose
 from palplan.planning.subspace import LevelSubspace
 from palplan.robot.model import RobotModel
 
-LINE_POINT_SPACING_M = 0.005  # IK points along a vertical line; the spline between is then straight to um
 
-
-def line_heights(rule: float, total: float) -> np.ndarray:
+def line_heights(rule: float, total: float, spacing: float) -> np.ndarray:
     """Heights of the line's points: evenly up to `rule` (a point exactly there), then to `total`."""
-    lower = np.linspace(0.0, rule, max(2, math.ceil(rule / LINE_POINT_SPACING_M - 1e-9) + 1))
+    lower = np.linspace(0.0, rule, max(2, math.ceil(rule / spacing - 1e-9) + 1))
     if total <= rule:
         return lower
-    upper = np.linspace(rule, total, max(2, math.ceil((total - rule) / LINE_POINT_SPACING_M - 1e-9) + 1))
+    upper = np.linspace(rule, total, max(2, math.ceil((total - rule) / spacing - 1e-9) + 1))
     return np.concatenate([lower, upper[1:]])
 
 

@@ -12,7 +12,7 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, CollisionWorld, Scene, box_in_tool_frame
 from palplan.errors import PlanningError, UnreachableError
-from palplan.geometry import invert, make_pose, rot_z, translate
+from palplan.geometry import invert, make_pose, rot_z
 from palplan.ik.solve import solve_ik
 from palplan.planning.approach import line_heights, vertical_line
 from palplan.planning.smoothing import resample, smooth_free_stretch
@@ -81,7 +81,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
     and smoothed transit between their tops."""
     rule = cell.motion.approach_length
-    heights = line_heights(rule, rule + cell.planner.blend_length)
+    heights = line_heights(rule, rule + cell.planner.blend_length, cell.planner.line_point_spacing)
     keep = int(np.searchsorted(heights, rule - 1e-12)) + 1  # points up to and including `rule`
     placed: list[int] = []
     motions: list[MotionPath] = []
@@ -211,5 +211,3 @@ def _join(parts: list[tuple[str, np.ndarray, Scene]]) -> tuple[np.ndarray, list[
         portions.append(Portion(kind, first, len(waypoints) - 1, scene))
     return np.array(waypoints), portions
 
-
-__all__ = ["motion_paths", "rest_states", "tool_targets", "translate"]

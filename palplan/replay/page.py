@@ -69,7 +69,7 @@ def page_data(traj: Trajectory, cell: Cell, robot: RobotModel, tasks: list[BoxTa
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
     tips = np.array([tool_pose(robot, q)[:3, 3] for q in frames])
     events = events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)
-    snapshots = box_snapshots(traj, cell, robot, tasks)
+    snapshots = box_snapshots(traj, cell, tasks)
     return {
         "cell": cell.name, "duration": float(traj.times[-1]), "frame_period": step * traj.period,
         "q": [[round(float(v), 7) for v in q] for q in frames],

@@ -45,10 +45,6 @@ def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
     return np.array([tool_pose(robot, q)[:3, 3] for q in qs])
 
 
-def tool_rotations(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
-    return np.array([tool_pose(robot, q)[:3, :3] for q in qs])
-
-
 def link_poses(robot: RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:
     """World pose of every body frame (links), for collision geometry."""
     pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))

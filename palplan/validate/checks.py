@@ -21,6 +21,7 @@ from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
+from palplan.validate.derive import rest_stretches
 
 POSE_TOLERANCE_M = 0.001
 REST_TOLERANCE_RAD_S = 1e-6
@@ -102,8 +103,7 @@ def task_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
     worst_error, worst_where = 0.0, "-"
     worst_rest, rest_where = math.inf, "-"
     problems: list[str] = []
-    # interval j (samples j, j+1) is still when no joint moves faster than the tolerance
-    still = np.max(np.abs(np.diff(traj.positions, axis=0)), axis=1) / traj.period <= REST_TOLERANCE_RAD_S
+    rests = rest_stretches(traj.positions, traj.period, REST_TOLERANCE_RAD_S)
     order = [(e.kind, e.box) for e in traj.events]
     wanted = [(kind, t.index) for t in tasks for kind in ("grasp", "release")]
     if order != wanted:
@@ -122,7 +122,8 @@ def task_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
         if error > worst_error:
             worst_error, worst_where = error, where
         k = int(round(event.time / traj.period))
-        rest = _rest_run(still, k) * traj.period
+        # the still stretch that sample k bounds (it may start or end at k)
+        rest = max((length for start, length in rests if start <= k <= start + length), default=0) * traj.period
         if rest < worst_rest:
             worst_rest, rest_where = rest, where
     if not traj.events:
@@ -141,19 +142,6 @@ def task_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
 def _describe_events(order: list[tuple[str, int]]) -> str:
     text = " ".join(f"{kind[0]}{box + 1}" for kind, box in order)
     return f"[{text[:80]}{'...' if len(text) > 80 else ''}]"
-
-
-def _rest_run(still: np.ndarray, k: int) -> int:
-    """Length (in sample periods) of the still stretch of intervals that sample k bounds."""
-    start = k if 0 <= k < len(still) and still[k] else k - 1
-    if not 0 <= start < len(still) or not still[start]:
-        return 0
-    lo, hi = start, start
-    while lo > 0 and still[lo - 1]:
-        lo -= 1
-    while hi < len(still) - 1 and still[hi + 1]:
-        hi += 1
-    return hi - lo + 1
 
 
 def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list[CheckResult]:

@@ -8,6 +8,8 @@ approach length: the gripper on the box it takes or leaves, the held box on what
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
@@ -41,6 +43,56 @@ def _in_tube(tip: np.ndarray, rest_tool: np.ndarray, height: float) -> bool:
     return bool(np.hypot(offset[0], offset[1]) <= TUBE_RADIUS_M and -TUBE_RADIUS_M <= offset[2] <= height)
 
 
+@dataclass(frozen=True)
+class BoxState:
+    """Where the boxes are at one sample, read from the box column alone."""
+
+    held: int | None
+    placed: tuple[int, ...]  # in the order they were released
+    waiting: int | None  # the next box on the conveyor, while none is held
+
+
+def box_states(box: np.ndarray, tasks: list[BoxTask]) -> list[BoxState]:
+    """Per sample: a box is placed once the column leaves it, the next ungrasped box waits while
+    the gripper is empty. Indices outside the cell's boxes are ignored (the structure check
+    reports them)."""
+    count = len(tasks)
+    placed: list[int] = []
+    grasped: set[int] = set()
+    states: list[BoxState] = []
+    previous = -1
+    for value in box:
+        held = int(value)
+        if 0 <= previous < count and held != previous:
+            placed.append(previous)
+        held_box = held if 0 <= held < count else None
+        if held_box is not None:
+            grasped.add(held_box)
+        waiting = next((t.index for t in tasks if t.index not in grasped), None) if held < 0 else None
+        states.append(BoxState(held_box, tuple(placed), waiting))
+        previous = held
+    return states
+
+
+def rest_stretches(positions: np.ndarray, period: float, speed_tolerance: float,
+                   minimum_s: float = 0.0) -> list[tuple[int, int]]:
+    """(first sample, length in periods) of each stretch of sample intervals in which no joint
+    moves faster than speed_tolerance, at least minimum_s long."""
+    still = np.max(np.abs(np.diff(positions, axis=0)), axis=1) / period <= speed_tolerance
+    out: list[tuple[int, int]] = []
+    k = 0
+    while k < len(still):
+        if not still[k]:
+            k += 1
+            continue
+        start = k
+        while k < len(still) and still[k]:
+            k += 1
+        if (k - start) * period >= minimum_s - 1e-12:
+            out.append((start, k - start))
+    return out
+
+
 def scene_segments(robot: RobotModel, cell: Cell, tasks: list[BoxTask], times: np.ndarray,
                    positions: np.ndarray, box: np.ndarray) -> list[Segment]:
     """Maximal runs of samples that see the same scene."""
@@ -48,37 +100,21 @@ def scene_segments(robot: RobotModel, cell: Cell, tasks: list[BoxTask], times: n
     pick_tool = tasks[0].pick_pose @ offset_inv if tasks else None
     slot_tool = {t.index: t.place_pose @ offset_inv for t in tasks}
     height = cell.motion.approach_length + TUBE_RADIUS_M
-    placed: list[int] = []
-    grasped: set[int] = set()
-    last_released: int | None = None
     scenes: list[Scene] = []
-    previous = -1
-    for k in range(len(times)):
-        held = int(box[k])
-        if previous >= 0 and held != previous:
-            placed.append(previous)
-            last_released = previous
-        if held >= 0:
-            grasped.add(held)
-        previous = held
-        waiting = None
-        if held < 0:
-            remaining = [t.index for t in tasks if t.index not in grasped]
-            waiting = remaining[0] if remaining else None
+    for k, state in enumerate(box_states(box, tasks)):
         tip = tool_pose(robot, positions[k])[:3, 3]
         touching: set[tuple[str, str]] = set()
-        if held >= 0 and held < len(tasks):
+        if state.held is not None:
             if pick_tool is not None and _in_tube(tip, pick_tool, height):
-                touching.add((HELD_BOX, tasks[held].pick_support))
-            if _in_tube(tip, slot_tool[held], height):
-                touching.add((HELD_BOX, tasks[held].place_support))
+                touching.add((HELD_BOX, tasks[state.held].pick_support))
+            if _in_tube(tip, slot_tool[state.held], height):
+                touching.add((HELD_BOX, tasks[state.held].place_support))
         else:
-            if waiting is not None and pick_tool is not None and _in_tube(tip, pick_tool, height):
+            if state.waiting is not None and pick_tool is not None and _in_tube(tip, pick_tool, height):
                 touching.add(("gripper", CONVEYOR_BOX))
-            if last_released is not None and _in_tube(tip, slot_tool[last_released], height):
-                touching.add(("gripper", placed_box_name(last_released)))
-        scenes.append(Scene(tuple(p for p in placed if p < len(tasks)), waiting,
-                            held if 0 <= held < len(tasks) else None, frozenset(touching)))
+            if state.placed and _in_tube(tip, slot_tool[state.placed[-1]], height):
+                touching.add(("gripper", placed_box_name(state.placed[-1])))
+        scenes.append(Scene(state.placed, state.waiting, state.held, frozenset(touching)))
     segments: list[Segment] = []
     start = 0
     for k in range(1, len(scenes) + 1):
