@@ -10,6 +10,7 @@ import numpy as np
 from palplan.cellfile.load import load_cell
 from palplan.cellfile.pattern import BoxTask, box_tasks
 from palplan.cellfile.schema import Cell
+from palplan.collision.check import SceneChecker
 from palplan.collision.world import CollisionWorld
 from palplan.errors import PlanningError
 from palplan.planning.motions import motion_paths, rest_states
@@ -51,6 +52,12 @@ class _Stopwatch:
         return result
 
 
+def _all_free(checker: SceneChecker):
+    def free(configurations: np.ndarray) -> bool:
+        return all(checker.valid(q) for q in configurations)
+    return free
+
+
 def plan(cell_path: str) -> PlanResult:
     """Plan the cell's whole job. Raises CellError, UnreachableError, PlanningError or RetimingError."""
     watch = _Stopwatch()
@@ -61,13 +68,12 @@ def plan(cell_path: str) -> PlanResult:
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = watch.run("collision world", CollisionWorld, cell, robot, inflate)
-    wide_world = watch.run("collision world", CollisionWorld, cell, robot, inflate + cell.planner.smoothing_margin)
     box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
     radii = displacement_bounds(robot, world.link_prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
-    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, wide_world,
-                        max_step)
-    timed = [watch.run("timing", time_motion, robot, cell, m) for m in motions]
+    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
+    timed = [watch.run("timing", time_motion, robot, cell, subspace, m,
+                       _all_free(SceneChecker(world, m.scenes["transit"], tasks)), max_step) for m in motions]
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)

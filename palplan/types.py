@@ -20,25 +20,29 @@ class RestState:
 
 
 @dataclass(frozen=True)
-class Portion:
-    """A stretch of a motion path [first, last] (waypoint indices) with one kind and one scene."""
+class VerticalLine:
+    """A straight vertical line above a rest pose, bottom (the rest pose) first."""
 
-    kind: str  # "retreat" | "transit" | "approach"
-    first: int
-    last: int
-    scene: Scene
+    heights: np.ndarray  # (N,) m above the rest pose, 0 first
+    points: np.ndarray  # (N, 6) configurations at those heights
+
+    @property
+    def length(self) -> float:
+        return float(self.heights[-1])
 
 
 @dataclass(frozen=True)
 class MotionPath:
-    """A geometric path between two rest states: retreat, transit, approach."""
+    """A geometric path between two rest states: retreat line, transit vias, approach line."""
 
     label: str
     start: RestState
     end: RestState
     held: int | None  # box carried along the whole motion
-    waypoints: np.ndarray  # (N, 6)
-    portions: tuple[Portion, ...]
+    retreat: VerticalLine | None  # up from the start (none from home)
+    transit: np.ndarray  # (K, 4) vias in the sub-space's free joints, from the retreat's top to the approach's
+    approach: VerticalLine | None  # up from the end, run downwards (none to home)
+    scenes: dict[str, Scene]  # "retreat" | "transit" | "approach" -> what is where, and allowed touches
     plan_stats: dict = field(default_factory=dict)
 
 

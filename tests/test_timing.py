@@ -1,61 +1,128 @@
-"""The time-law stages on their own: finite differences, the Ruckig follower, TOPP-RA's polytope."""
+"""The time-law stages on their own: finite differences, the vertical line's law, Ruckig joins."""
 
 from __future__ import annotations
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
-from palplan.timing.retime import ball_polytope
-from palplan.timing.smooth import follow_envelope
+from palplan.timing.joins import JointBounds, State, join_vias, via_velocities
+from palplan.timing.line import LineBounds, line_law, line_shape, reachable_speed
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
+
+H = 0.004
 
 
 def test_finite_differences_are_exact_on_a_cubic():
-    h = 0.004
-    t = np.arange(50) * h
+    t = np.arange(50) * H
     x = (2.0 * t**3 - t**2 + 0.5 * t)[:, None]
     inner = slice(3, -3)
-    assert np.allclose(fd_velocity(x, h)[inner, 0], (6 * t**2 - 2 * t + 0.5)[inner], atol=1e-4)
-    assert np.allclose(fd_acceleration(x, h)[inner, 0], (12 * t - 2)[inner], atol=1e-9)
-    assert np.allclose(fd_jerk(x, h)[4:-4, 0], 12.0, atol=1e-6)
+    assert np.allclose(fd_velocity(x, H)[inner, 0], (6 * t**2 - 2 * t + 0.5)[inner], atol=1e-4)
+    assert np.allclose(fd_acceleration(x, H)[inner, 0], (12 * t - 2)[inner], atol=1e-9)
+    assert np.allclose(fd_jerk(x, H)[4:-4, 0], 12.0, atol=1e-6)
 
 
-def test_polytope_lies_inside_the_ball():
-    normals, factor = ball_polytope()
-    rng = np.random.default_rng(0)
-    directions = rng.normal(size=(2000, 3))
-    directions /= np.linalg.norm(directions, axis=1)[:, None]
-    # the farthest point of {n.a <= factor} along each direction is within radius 1
-    reach = factor / np.max(directions @ normals.T, axis=1)
-    assert np.all(reach <= 1.0 + 1e-9)
-    assert factor > 0.85  # and it is not needlessly small
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.01, 1.0), st.floats(0.5, 20.0), st.floats(5.0, 500.0))
+def test_reachable_speed_matches_ruckigs_distance_to_that_speed(length, acc, jerk):
+    """Independent: Ruckig's velocity interface from rest to the speed covers exactly `length`."""
+    v = reachable_speed(length, acc, jerk)
+    otg, inp, trajectory = Ruckig(1), InputParameter(1), Trajectory(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_velocity, inp.target_acceleration = [v], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v * 2.0], [acc], [jerk]
+    assert otg.calculate(inp, trajectory) == Result.Working
+    distance = trajectory.at_time(trajectory.duration)[0][0]
+    assert abs(distance - length) <= 1e-6 * max(1.0, length)
 
 
-def _brakeable(grid, caps, acc):
-    """Highest speeds from which every later cap can be met braking at half of acc."""
-    out = caps.copy()
-    for i in range(len(grid) - 2, -1, -1):
-        out[i] = min(out[i], np.sqrt(out[i + 1] ** 2 + acc * (grid[i + 1] - grid[i])))
-    return out
+def _straight_line_shape(length: float) -> tuple[np.ndarray, np.ndarray]:
+    heights = np.linspace(0.0, length, 21)
+    points = np.outer(heights, [0.0, -1.0, 2.0, 0.0, -1.0, 0.0]) + np.array([0.1, -0.9, 1.0, 0.0, 1.5, 0.2])
+    return heights, points
 
 
-@settings(max_examples=25, deadline=None)
-@given(st.floats(0.2, 5.0), st.floats(0.05, 3.0), st.floats(1.0, 20.0), st.floats(10.0, 300.0),
-       st.integers(0, 10_000))
-def test_follower_keeps_its_limits_and_ends_at_rest(length, speed, acc, jerk, seed):
-    rng = np.random.default_rng(seed)
-    grid = np.linspace(0.0, length, 400)
-    caps = speed * (0.3 + 0.7 * rng.random(400))
-    envelope = _brakeable(grid, caps, acc)
-    assert np.all(envelope <= caps)
-    law = follow_envelope(grid, envelope, acc, jerk, 0.004, "test")
-    s, sd = law[:, 0], law[:, 1]
-    assert abs(s[-1] - length) < 1e-9 and abs(sd[-1]) < 1e-9
-    assert np.all(np.diff(s) >= -1e-12)  # never backwards
-    h = 0.004
-    assert np.max(np.abs(fd_acceleration(s[:, None], h))) <= acc * (1 + 1e-6)
-    assert np.max(np.abs(fd_jerk(s[:, None], h))) <= jerk * (1 + 1e-6)
-    # under the caps it was given, but for what one jerk ramp can add (a^2 / j) and the floor
-    floor = max(1e-3, 0.02 * envelope.max())
-    assert np.all(sd <= np.maximum(np.interp(s, grid, caps), floor) + acc * acc / jerk + 1e-9)
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.05, 0.4), st.floats(0.3, 2.0), st.floats(1.0, 10.0), st.floats(10.0, 100.0),
+       st.floats(0.0, 1.0), st.booleans())
+def test_line_law_keeps_its_bounds_and_ends_where_it_should(length, speed, acc, jerk, fraction, backwards):
+    heights, points = _straight_line_shape(length)
+    shape = line_shape(heights, points)
+    bounds = LineBounds(speed, acc, jerk)
+    top = fraction * min(speed, 0.98 * reachable_speed(length, acc, jerk))
+    law = line_law(shape, length, bounds, top, backwards, "test")
+    t = np.arange(int(np.ceil(law.duration / H)) + 1) * H
+    q, qd, _ = law.states(t)
+    h = (q[:, 2] - points[0, 2]) / 2.0  # the third joint moves 2 rad per metre of height
+    rising = -np.diff(h) if backwards else np.diff(h)
+    assert np.all(rising >= -1e-12)  # never back down the line
+    start, finish = (length, 0.0) if backwards else (0.0, length)
+    assert abs(h[0] - start) < 1e-9 and abs(h[-1] - finish) < 1e-6 + top * H
+    # the top is reached at the top speed; the foot at rest
+    q_top, qd_top, _ = law.top_state()
+    assert np.allclose(q_top, points[-1], atol=1e-9)
+    assert abs(abs(qd_top[2]) - 2.0 * top) < 1e-9
+    foot = qd[-1] if backwards else qd[0]
+    assert np.allclose(foot, 0.0, atol=1e-9)
+    # interior samples within the bounds (the ends join other pieces)
+    inner = slice(2, -2)
+    assert np.max(np.abs(fd_velocity(h[:, None], H)[inner])) <= speed * (1 + 1e-6)
+    assert np.max(np.abs(fd_acceleration(h[:, None], H)[inner])) <= acc * (1 + 1e-6)
+    assert np.max(np.abs(fd_jerk(h[:, None], H)[3:-3])) <= jerk * (1 + 1e-6)
+
+
+BOUNDS = JointBounds(np.array([4.36, 4.36, 4.36, 11.3]), np.array([10.0, 10.0, 10.0, 20.0]),
+                     np.array([100.0, 100.0, 100.0, 200.0]))
+
+
+def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    u = float(np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
+    return float(np.linalg.norm(x - (a + u * (b - a))))
+
+
+vias_strategy = st.lists(st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4), min_size=2, max_size=5)
+
+
+@settings(max_examples=30, deadline=None)
+@given(vias_strategy)
+def test_stopping_at_every_via_stays_on_the_polyline(raw):
+    vias = np.array(raw)
+    steps = np.linalg.norm(np.diff(vias, axis=0), axis=1)
+    if np.any(steps < 0.05):
+        return
+    rest = State(vias[0], np.zeros(4), np.zeros(4))
+    goal = State(vias[-1], np.zeros(4), np.zeros(4))
+    transit = join_vias(rest, goal, vias, np.zeros_like(vias), [BOUNDS] * (len(vias) - 1), "test")
+    t = np.linspace(0.0, transit.duration, 400)
+    x, _, _ = transit.states(t)
+    piece = transit.piece_of(t)
+    worst = max(_segment_distance(p, vias[i], vias[i + 1]) for p, i in zip(x, piece))
+    assert worst < 1e-7
+    assert np.allclose(x[-1], vias[-1], atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(vias_strategy, st.floats(0.1, 1.0))
+def test_joins_through_moving_vias_keep_every_joint_limit(raw, fraction):
+    vias = np.array(raw)
+    if np.any(np.linalg.norm(np.diff(vias, axis=0), axis=1) < 0.3):
+        return
+    velocities = via_velocities(vias, BOUNDS, fraction)
+    rest = State(vias[0], np.zeros(4), np.zeros(4))
+    goal = State(vias[-1], np.zeros(4), np.zeros(4))
+    try:
+        transit = join_vias(rest, goal, vias, velocities, [BOUNDS] * (len(vias) - 1), "test")
+    except Exception as exc:  # a join Ruckig cannot synchronise is reported as such, never bent
+        assert "Ruckig" in str(exc)
+        return
+    t = np.arange(int(np.ceil(transit.duration / H)) + 1) * H
+    x, xd, _ = transit.states(t)
+    assert np.all(np.max(np.abs(fd_velocity(x, H)), axis=0) <= BOUNDS.velocity * (1 + 1e-6))
+    assert np.all(np.max(np.abs(fd_acceleration(x, H)), axis=0) <= BOUNDS.acceleration * (1 + 1e-6))
+    assert np.all(np.max(np.abs(fd_jerk(x, H)), axis=0) <= BOUNDS.jerk * (1 + 1e-6))
+    # every via is passed with its velocity
+    for i in range(1, len(transit.pieces)):
+        _, v, _ = transit.pieces[i].at_time(0.0)
+        assert np.allclose(v, velocities[i], atol=1e-9)

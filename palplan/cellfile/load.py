@@ -91,6 +91,16 @@ class _Reader:
                          for i, v in enumerate(value)], dtype=float)
 
 
+def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
+    value = reader._lookup(field)
+    if not isinstance(value, list):
+        raise reader.fail(field, f"must be a list of numbers, got {value!r}")
+    numbers = [_check_number(reader, f"{field}[{i}]", v, True, None, None) for i, v in enumerate(value)]
+    if any(b <= a for a, b in zip(numbers, numbers[1:])):
+        raise reader.fail(field, f"must increase, got {value!r}")
+    return tuple(numbers)
+
+
 def _check_number(reader: _Reader, field: str, value: Any, positive: bool,
                   min_value: float | None, max_value: float | None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -137,8 +147,7 @@ def load_cell(path: str | Path) -> Cell:
     ik = _ik(reader)
     planner = _planner(reader)
     timing = TimingSettings(limit_scale=reader.number("timing.limit_scale", positive=True, max_value=1.0),
-                            max_attempts=reader.integer("timing.max_attempts", min_value=1),
-                            ramp_time=reader.number("timing.ramp_time_s", positive=True))
+                            max_attempts=reader.integer("timing.max_attempts", min_value=1))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",
@@ -257,12 +266,8 @@ def _planner(reader: _Reader) -> PlannerSettings:
         range=reader.number("planner.range_rad", positive=True),
         padding=reader.number("planner.padding_m", min_value=0.0),
         check_step=reader.number("planner.check_step_m", positive=True),
-        blend_length=reader.number("planner.blend_length_m", min_value=0.0),
         line_point_spacing=reader.number("planner.line_point_spacing_m", positive=True),
-        waypoint_spacing=reader.number("planner.waypoint_spacing_rad", positive=True),
-        smoothing_half_width=reader.number("planner.smoothing_half_width_rad", min_value=0.0),
-        smoothing_margin=reader.number("planner.smoothing_margin_m", min_value=0.0),
-        berth_exemption=reader.number("planner.berth_exemption_rad", min_value=0.0),
+        lift_heights=_increasing_positive(reader, "planner.lift_heights_m"),
     )
 
 

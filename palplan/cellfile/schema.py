@@ -86,19 +86,14 @@ class PlannerSettings:
     range: float
     padding: float
     check_step: float
-    blend_length: float
     line_point_spacing: float
-    waypoint_spacing: float
-    smoothing_half_width: float
-    smoothing_margin: float
-    berth_exemption: float
+    lift_heights: tuple[float, ...]  # m: transits tried over the line tops raised this much, before OMPL
 
 
 @dataclass(frozen=True)
 class TimingSettings:
     limit_scale: float
     max_attempts: int
-    ramp_time: float
 
 
 @dataclass(frozen=True)

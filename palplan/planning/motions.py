@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -11,16 +10,15 @@ from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, CollisionWorld, Scene, box_in_tool_frame
-from palplan.errors import PlanningError, UnreachableError
+from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
 from palplan.ik.solve import solve_ik
 from palplan.planning.approach import line_heights, vertical_line
-from palplan.planning.smoothing import resample, smooth_free_stretch
 from palplan.planning.subspace import LevelSubspace
-from palplan.planning.transit import plan_transit, polyline_valid
+from palplan.planning.transit import plan_transit
 from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
-from palplan.types import MotionPath, Portion, RestState
+from palplan.types import MotionPath, RestState, VerticalLine
 
 
 def tool_targets(cell: Cell, box_pose: np.ndarray) -> list[np.ndarray]:
@@ -76,13 +74,11 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
 
 
 def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
-                 states: list[RestState], world: CollisionWorld, wide_world: CollisionWorld,
-                 max_step: float) -> list[MotionPath]:
+                 states: list[RestState], world: CollisionWorld, max_step: float) -> list[MotionPath]:
     """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
-    and smoothed transit between their tops."""
-    rule = cell.motion.approach_length
-    heights = line_heights(rule, rule + cell.planner.blend_length, cell.planner.line_point_spacing)
-    keep = int(np.searchsorted(heights, rule - 1e-12)) + 1  # points up to and including `rule`
+    transit (a polyline of vias) between their tops."""
+    heights = line_heights(cell.motion.approach_length, cell.motion.approach_length,
+                           cell.planner.line_point_spacing)
     placed: list[int] = []
     motions: list[MotionPath] = []
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
@@ -90,100 +86,54 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         waiting = end.box if end.kind == "grasp" else None
         label = f"motion {index + 1} ({_describe(start)} -> {_describe(end)})"
         base = Scene(placed=tuple(placed), waiting=waiting, held=held)
+        scenes = {"transit": base}
         retreat = approach = None
         if start.kind != "home":
-            retreat = vertical_line(robot, subspace, start.q, start.tool_pose, heights, cell.ik,
-                                    f"{label} retreat", cell.path)
+            retreat = VerticalLine(heights, vertical_line(robot, subspace, start.q, start.tool_pose, heights,
+                                                          cell.ik, f"{label} retreat", cell.path))
+            scenes["retreat"] = Scene(base.placed, base.waiting, held, _touching(start, tasks, held))
         if end.kind != "home":
-            approach = vertical_line(robot, subspace, end.q, end.tool_pose, heights, cell.ik,
-                                     f"{label} approach", cell.path)[::-1]
-        top_start = retreat[-1] if retreat is not None else start.q
-        top_end = approach[0] if approach is not None else end.q
+            approach = VerticalLine(heights, vertical_line(robot, subspace, end.q, end.tool_pose, heights,
+                                                           cell.ik, f"{label} approach", cell.path))
+            scenes["approach"] = Scene(base.placed, base.waiting, held, _touching(end, tasks, held))
+        top_start = retreat.points[-1] if retreat is not None else start.q
+        top_end = approach.points[-1] if approach is not None else end.q
         checker = SceneChecker(world, base, tasks)
-        wide = SceneChecker(wide_world, base, tasks, include_self=False)  # a berth from the cell, not from itself
-        transit, stats = _plan_with_berth(robot, subspace, top_start, top_end, checker, wide, cell,
-                                          max_step, index, label)
-        # the lines' bottom approach_length is kept exactly; everything above is free to blend
-        free = [subspace.full_many(transit)]
-        ramps = [0.0, 0.0]  # joint-space length of the blend zones, where the rounding fades in
-        if retreat is not None:
-            free.insert(0, retreat[keep - 1:])
-            ramps[0] = _chord(retreat[keep - 1:])
-        if approach is not None:
-            free.append(approach[:len(approach) - keep + 1])
-            ramps[1] = _chord(approach[:len(approach) - keep + 1])
-        free_path = _chain(free)
-        smoothed, stats["smoothing_half_width_rad"] = _smooth_checked(
-            free_path, subspace, checker.valid, cell.planner.waypoint_spacing, max_step,
-            cell.planner.smoothing_half_width, ramps)
-        stats["checks"] = stats.get("checks", 0) + checker.calls
-        parts: list[tuple[str, np.ndarray, Scene]] = []
-        if retreat is not None:
-            parts.append(("retreat", retreat[:keep], Scene(base.placed, base.waiting, held,
-                                                            _touching(start, tasks, held))))
-        parts.append(("transit", smoothed, base))
-        if approach is not None:
-            parts.append(("approach", approach[len(approach) - keep:],
-                          Scene(base.placed, base.waiting, held, _touching(end, tasks, held))))
-        waypoints, portions = _join(parts)
-        motions.append(MotionPath(label=label, start=start, end=end, held=held, waypoints=waypoints,
-                                  portions=tuple(portions), plan_stats=stats))
+        transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
+                                      max_step, cell.planner.seed + index, label,
+                                      _lifted_vias(cell, robot, subspace, start, end, top_start, top_end))
+        stats["checks"] = checker.calls
+        motions.append(MotionPath(label=label, start=start, end=end, held=held, retreat=retreat,
+                                  transit=transit, approach=approach, scenes=scenes, plan_stats=stats))
         if end.kind == "release":
             placed.append(end.box)
     return motions
 
 
-def _plan_with_berth(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
-                     checker: SceneChecker, wide: SceneChecker, cell: Cell, max_step: float, index: int,
-                     label: str) -> tuple[np.ndarray, dict]:
-    """Plan keeping a wider berth (smoothing_margin_m more) away from the line tops, so that the
-    corners can be rounded afterwards; without one, plan with the plain margin."""
-    near = cell.planner.berth_exemption
-    x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
-
-    def roomy(q: np.ndarray) -> bool:
-        x = subspace.reduced(q)
-        if min(np.linalg.norm(x - x_start), np.linalg.norm(x - x_goal)) < near:
-            return checker.valid(q)
-        return wide.valid(q) and checker.valid(q)
-
-    seed = cell.planner.seed + index
-    # the berth is a wish, not a need: give it a quarter of the state-check budget
-    wish = replace(cell.planner, max_state_checks=max(1, cell.planner.max_state_checks // 4))
-    try:
-        path, stats = plan_transit(robot, subspace, start, goal, roomy, wish, max_step, seed, label)
-        stats["berth_m"] = cell.planner.smoothing_margin
-    except PlanningError:
-        path, stats = plan_transit(robot, subspace, start, goal, checker.valid, cell.planner, max_step, seed,
-                                   label)
-        stats["berth_m"] = 0.0
-    stats["checks"] = stats.get("checks", 0) + wide.calls
-    return path, stats
-
-
-def _chain(parts: list[np.ndarray]) -> np.ndarray:
-    out = [parts[0]]
-    for part in parts[1:]:
-        out.append(part[1:] if np.allclose(part[0], out[-1][-1], atol=1e-12) else part)
-    return np.vstack(out)
-
-
-def _chord(points: np.ndarray) -> float:
-    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
-
-
-def _smooth_checked(points: np.ndarray, subspace: LevelSubspace, is_valid, spacing: float, max_step: float,
-                    half_width: float, ramps: list[float]) -> tuple[np.ndarray, float]:
-    """The widest corner rounding (halving from half_width) whose path stays collision-free."""
-    even = resample(points, spacing)
-    width = half_width
-    ramp_start, ramp_end = (max(2, int(round(r / spacing))) for r in ramps)
-    while width >= spacing:
-        candidate = smooth_free_stretch(even, int(round(width / spacing)), ramp_start, ramp_end)
-        if polyline_valid(lambda q: is_valid(subspace.project(q)), candidate, max_step):
-            return candidate, width
-        width /= 2.0
-    return even, 0.0
+def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: RestState, end: RestState,
+                 top_start: np.ndarray, top_end: np.ndarray) -> list[np.ndarray]:
+    """Transits that go up the vertical lines to a common height (the higher line top plus each of
+    planner.lift_heights_m), cross over at that height, and come down the other line: the usual
+    way over a conveyor's edge or a stack. Heights out of reach are left out."""
+    rule = cell.motion.approach_length
+    lines = [(state, top) for state, top in ((start, top_start), (end, top_end)) if state.kind != "home"]
+    highest = max(state.tool_pose[2, 3] for state, _ in lines) + rule if lines else 0.0
+    tries = []
+    for lift in (0.0, *cell.planner.lift_heights):
+        vias = []
+        for state, top in lines:
+            rise = highest + lift - state.tool_pose[2, 3]  # above this rest pose
+            if rise <= rule + 1e-6:
+                continue  # already there: the line top itself is the via
+            try:
+                vias.append(vertical_line(robot, subspace, top, state.tool_pose, np.array([rule, rise]), cell.ik,
+                                          "lift", cell.path)[-1])
+            except UnreachableError:
+                vias = None
+                break
+        if vias:
+            tries.append(np.array(vias))
+    return tries
 
 
 def _describe(state: RestState) -> str:
@@ -199,15 +149,3 @@ def _touching(state: RestState, tasks: list[BoxTask], held: int | None) -> froze
     else:
         pairs = {("gripper", placed_box_name(task.index))} if held is None else {(HELD_BOX, task.place_support)}
     return frozenset(pairs)
-
-
-def _join(parts: list[tuple[str, np.ndarray, Scene]]) -> tuple[np.ndarray, list[Portion]]:
-    waypoints: list[np.ndarray] = []
-    portions: list[Portion] = []
-    for kind, points, scene in parts:
-        skip = 1 if waypoints else 0  # consecutive parts share their joining point
-        first = max(0, len(waypoints) - 1)
-        waypoints.extend(points[skip:])
-        portions.append(Portion(kind, first, len(waypoints) - 1, scene))
-    return np.array(waypoints), portions
-

@@ -39,6 +39,9 @@ class LevelSubspace:
     def reduced(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(q, dtype=float)[list(FREE_JOINTS)].copy()
 
+    def reduced_many(self, qs: np.ndarray) -> np.ndarray:
+        return np.atleast_2d(np.asarray(qs, dtype=float))[:, list(FREE_JOINTS)].copy()
+
     def project(self, q: np.ndarray) -> np.ndarray:
         return self.full(self.reduced(q))
 

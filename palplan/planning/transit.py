@@ -42,8 +42,11 @@ def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, m
 
 def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
                  is_valid_full: Callable[[np.ndarray], bool], settings: PlannerSettings,
-                 max_step: float, seed: int, label: str) -> tuple[np.ndarray, dict]:
-    """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space).
+                 max_step: float, seed: int, label: str,
+                 preferred: list[np.ndarray] = ()) -> tuple[np.ndarray, dict]:
+    """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
+    the straight line if it is free, else the first free polyline of `preferred` (6-D vias
+    between start and goal), else OMPL's.
 
     max_step: the reduced-space step (rad, 2-norm) between checked states.
     """
@@ -68,6 +71,12 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     if polyline_valid(valid_reduced, direct, max_step):
         stats["time_s"] = time.perf_counter() - began
         return direct, stats
+    for number, vias in enumerate(preferred, start=1):
+        polyline = np.vstack([x_start, subspace.reduced_many(vias), x_goal])
+        if polyline_valid(valid_reduced, polyline, max_step):
+            stats["planner"] = f"preferred {number}"
+            stats["time_s"] = time.perf_counter() - began
+            return polyline, stats
     path = _ompl_solve(lower, upper, x_start, x_goal, valid_reduced, settings, max_step, seed, label, stats)
     if not polyline_valid(valid_reduced, path, max_step):
         raise PlanningError(f"{label}: the simplified OMPL path failed the re-check")

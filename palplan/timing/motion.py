@@ -1,139 +1,263 @@
-"""Time one motion: TOPP-RA's time-optimal law -> Ruckig's jerk-limited follower -> peaks checked.
+"""Time one motion: the vertical lines by a jerk-limited height law, the transit by Ruckig through
+its vias, joined without a stop; every limit then measured on the 4 ms samples.
 
-TOPP-RA meets its limits only at its grid points and the follower only approximates its law, so
-the sampled motion is measured by finite differences; while any peak exceeds its limit the limits
-aimed at are lowered and the motion timed again.
+The lines end (and begin) at a speed, so the transit bends away from them rather than stopping;
+how fast is a choice between a quicker motion and a wider bulge away from the planned polyline.
+Candidates go from the quickest to the plain one (lines at rest at their tops, transit stopping
+at every via, which lies exactly on the collision-checked polyline); the first whose transit is
+collision-free is kept. Within a candidate, any piece whose sampled peaks exceed a limit is run
+slower (its bounds scaled as a time stretch) and the motion timed again.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
+from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
-from palplan.timing.path import SplinePath, spline_path
-from palplan.timing.retime import optimal_time_law
-from palplan.timing.smooth import follow_envelope
-from palplan.types import MotionPath
+from palplan.timing.joins import JoinedTransit, JointBounds, State, join_vias, via_velocities
+from palplan.timing.line import LineBounds, LineLaw, line_bounds, line_law, line_shape, reachable_speed
+from palplan.types import MotionPath, VerticalLine
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
+
+# (fraction of the top speed at the line tops, fraction of the corner speed at the vias)
+CANDIDATES = ((1.0, 1.0), (0.6, 0.6), (0.3, 0.3), (0.3, 0.0), (0.0, 0.0))
+_MARGIN = 0.98  # aim a little under a limit when stretching a piece
 
 
 @dataclass(frozen=True)
 class TimedMotion:
-    path: SplinePath
-    s: np.ndarray  # (K,) path parameter per sample
+    """Samples every period from the start (at rest) to the end (at rest, the last sample)."""
+
     positions: np.ndarray  # (K, 6)
     velocities: np.ndarray
     accelerations: np.ndarray
-    scale: float  # fraction of the limits finally aimed at
+    spans: tuple[tuple[str, float, float], ...]  # (retreat | transit | approach, start s, end s)
+    duration: float  # exact end of the motion (s); the last sample is at or after it
+    candidate: tuple[float, float]
     attempts: int
     peak_ratios: dict[str, float]
 
 
-def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, float]:
-    """Largest |value| / limit of each finite-difference quantity of the samples."""
+def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:
+    """|value| / limit per sample (worst joint) of each finite-difference quantity, and its order
+    (1 speed, 2 acceleration, 3 jerk). Jerk values sit between samples (k - 1/2)."""
     h = cell.motion.sample_period
     ratios = {
-        "joint velocity": float(np.max(np.abs(fd_velocity(q, h)) / robot.velocity_limit)),
-        "joint acceleration": float(np.max(np.abs(fd_acceleration(q, h)) / robot.acceleration_limit)),
-        "joint jerk": float(np.max(np.abs(fd_jerk(q, h)) / robot.jerk_limit)),
+        "joint velocity": np.max(np.abs(fd_velocity(q, h)) / robot.velocity_limit, axis=1),
+        "joint acceleration": np.max(np.abs(fd_acceleration(q, h)) / robot.acceleration_limit, axis=1),
+        "joint jerk": np.max(np.abs(fd_jerk(q, h)) / robot.jerk_limit, axis=1),
     }
     if holding:
         tip = tool_positions(robot, q)
-        ratios["box acceleration"] = float(np.max(np.linalg.norm(fd_acceleration(tip, h), axis=1))
-                                           / cell.motion.box_acceleration_max)
-        ratios["box jerk"] = float(np.max(np.linalg.norm(fd_jerk(tip, h), axis=1)) / cell.motion.box_jerk_max)
+        ratios["box acceleration"] = np.linalg.norm(fd_acceleration(tip, h), axis=1) / cell.motion.box_acceleration_max
+        ratios["box jerk"] = np.linalg.norm(fd_jerk(tip, h), axis=1) / cell.motion.box_jerk_max
     return ratios
 
 
-def time_motion(robot: RobotModel, cell: Cell, motion: MotionPath) -> TimedMotion:
-    """Time one motion rest to rest; every limit is met by the samples, or RetimingError."""
-    path = spline_path(motion.waypoints, motion.label)
+_ORDER = {"joint velocity": 1, "joint acceleration": 2, "joint jerk": 3, "box acceleration": 2, "box jerk": 3}
+
+
+def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
+                transit_free: Callable[[np.ndarray], bool], max_step: float) -> TimedMotion:
+    """Time one motion rest to rest, every limit met by the samples and the transit collision-free
+    (transit_free checks (K, 6) configurations no further than max_step apart in the sub-space).
+
+    Every candidate is timed, then checked quickest first. The last one stops at every via: it
+    lies on the planned polyline, which the planner has checked, and needs no check of its own.
+    """
+    velocity = robot.velocity_limit[list(FREE_JOINTS)]
+    timed: list[tuple[TimedMotion, JoinedTransit]] = []
+    problems: list[str] = []
+    for candidate in CANDIDATES[:-1]:
+        try:
+            timed.append(_fit_limits(robot, cell, subspace, motion, candidate))
+        except RetimingError as exc:
+            problems.append(str(exc))
+    plain, plain_transit = _fit_limits(robot, cell, subspace, motion, CANDIDATES[-1])
+    deviation = _polyline_deviation(plain_transit, motion.transit)
+    if deviation > 1e-6:
+        raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
+                            f"polyline by {deviation:.2e} rad")
+    for option, transit in sorted(timed, key=lambda pair: pair[0].duration):
+        if option.duration >= plain.duration:
+            break
+        if transit_free(_dense_transit(subspace, transit, velocity, max_step)):
+            return option
+    return plain
+
+
+def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
+    """Largest distance of the transit's samples from the straight segment of their piece."""
+    worst = 0.0
+    for i, piece in enumerate(transit.pieces):
+        a, b = vias[i], vias[i + 1]
+        for t in np.linspace(0.0, piece.duration, 50):
+            x = np.array(piece.at_time(float(t))[0])
+            u = float(np.clip((x - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-18), 0.0, 1.0))
+            worst = max(worst, float(np.linalg.norm(x - (a + u * (b - a)))))
+    return worst
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    retreat: LineBounds | None
+    transit: list[JointBounds]
+    approach: LineBounds | None
+
+
+def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
+                candidate: tuple[float, float]) -> tuple[TimedMotion, JoinedTransit]:
     holding = motion.held is not None
     scale = cell.timing.limit_scale
+    free = list(FREE_JOINTS)
+    joint = JointBounds(robot.velocity_limit[free] * scale, robot.acceleration_limit[free] * scale,
+                        robot.jerk_limit[free] * scale)
+    box_acc = cell.motion.box_acceleration_max * scale if holding else None
+    box_jerk = cell.motion.box_jerk_max * scale if holding else None
+    shapes = {}
+    for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
+        if line is not None:
+            shape = line_shape(line.heights, line.points)
+            shapes[name] = (shape, line_bounds(shape, line.length, robot.velocity_limit * scale,
+                                               robot.acceleration_limit * scale, robot.jerk_limit * scale,
+                                               box_acc, box_jerk))
+    vias = motion.transit
+    bounds = _Pieces(shapes["retreat"][1] if "retreat" in shapes else None, [joint] * (len(vias) - 1),
+                     shapes["approach"][1] if "approach" in shapes else None)
+    top_fraction, via_fraction = candidate
     h = cell.motion.sample_period
-    fine = _fine_grid(path)
-    derivatives = _path_derivatives(robot, path, fine, holding)
-    ratios: dict[str, float] = {}
+    worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
-        cap, max_jerk = _jerk_bounds(robot, cell, derivatives, scale)
-        # a path acceleration the jerk can build up within ramp_time keeps the follower close
-        max_acc = max_jerk * cell.timing.ramp_time
-        law = optimal_time_law(robot, path, robot.velocity_limit * scale, robot.acceleration_limit * scale,
-                               cell.motion.box_acceleration_max * scale if holding else None,
-                               (fine, cap), max_acc, motion.label)
-        samples = follow_envelope(fine, np.interp(fine, law[:, 1], law[:, 2]), max_acc, max_jerk, h,
-                                  motion.label)
-        s, sd, sdd = samples[:, 0], samples[:, 1], samples[:, 2]
-        q = path(s)
+        lines: dict[str, LineLaw] = {}
+        for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
+            if line is None:
+                continue
+            line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
+            piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
+            lines[name] = _line(shapes[name][0], line, line_bounds_now, piece, top_fraction, name == "approach",
+                                f"{motion.label} {name}")
+        start = _top_state(subspace, lines.get("retreat"), motion.start.q)
+        end = _top_state(subspace, lines.get("approach"), motion.end.q)
+        velocities = via_velocities(vias, joint, via_fraction)
+        transit = join_vias(start, end, vias, velocities, bounds.transit, motion.label)
+        times, q, qd, qdd, piece_index, spans = _sample(subspace, lines, transit, h)
         ratios = peak_ratios(robot, cell, q, holding)
-        worst = max(ratios.values())
-        if worst <= 1.0:
-            d1, d2 = path(s, 1), path(s, 2)
-            return TimedMotion(path=path, s=s, positions=q, velocities=d1 * sd[:, None],
-                               accelerations=d1 * sdd[:, None] + d2 * (sd * sd)[:, None],
-                               scale=scale, attempts=attempt, peak_ratios=ratios)
-        scale *= min(0.95, 0.98 / worst)
-    detail = ", ".join(f"{k} {v:.3f}" for k, v in ratios.items())
+        worst = {k: float(np.max(v)) for k, v in ratios.items()}
+        if max(worst.values()) <= 1.0:
+            timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=spans,
+                                duration=spans[-1][2], candidate=candidate, attempts=attempt, peak_ratios=worst)
+            return timed, transit
+        bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt)
+    detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
     raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
                         f"(peak / limit: {detail})")
 
 
-def _fine_grid(path: SplinePath) -> np.ndarray:
-    """Grid fine enough to see every spline interval (the third derivative is constant on each)."""
-    spacing = max(1e-4, min(0.004, float(np.min(np.diff(path.knots))) / 2.0))
-    return np.linspace(0.0, path.length, int(np.ceil(path.length / spacing)) + 1)
+def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
+          reversed_: bool, label: str) -> LineLaw:
+    """The line's law; its top speed within reach, and within what the transit piece it joins allows."""
+    slope = np.abs(shape(line.length, 1))[list(FREE_JOINTS)] + 1e-12
+    bend = np.abs(shape(line.length, 2))[list(FREE_JOINTS)] + 1e-12
+    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
+    cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
+    speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))
+    return line_law(shape, line.length, bounds, fraction * speed, reversed_, label)
 
 
-@dataclass(frozen=True)
-class _Derivatives:
-    """|d^k x / ds^k| along the fine grid, for the joints (per joint) and the tool tip (norm)."""
-
-    joint: tuple[np.ndarray, np.ndarray, np.ndarray]
-    tip: tuple[np.ndarray, np.ndarray, np.ndarray] | None
-
-
-def _path_derivatives(robot: RobotModel, path: SplinePath, fine: np.ndarray, holding: bool) -> _Derivatives:
-    # the third derivative jumps at knots: take the larger side at every grid point
-    d3 = np.abs(path(fine, 3))
-    d3 = np.maximum(d3, np.abs(path(np.minimum(fine + 1e-7, path.length), 3)))
-    d3 = np.maximum(d3, np.abs(path(np.maximum(fine - 1e-7, 0.0), 3)))
-    joint = (np.abs(path(fine, 1)), np.abs(path(fine, 2)), d3)
-    tip = None
-    if holding:
-        points = tool_positions(robot, path(fine))
-        step = fine[1] - fine[0]
-        t1 = np.gradient(points, step, axis=0)
-        t2 = np.gradient(t1, step, axis=0)
-        t3 = np.gradient(t2, step, axis=0)
-        n1, n2, n3 = (_local_max(np.linalg.norm(t, axis=1)) for t in (t1, t2, t3))
-        tip = (n1, n2, n3)
-    return _Derivatives(joint=joint, tip=tip)
+def _top_state(subspace: LevelSubspace, line: LineLaw | None, rest: np.ndarray) -> State:
+    if line is None:
+        x = subspace.reduced(rest)
+        return State(x, np.zeros_like(x), np.zeros_like(x))
+    q, qd, qdd = line.top_state()
+    return State(subspace.reduced(q), subspace.reduced(qd), subspace.reduced(qdd))
 
 
-def _local_max(x: np.ndarray, width: int = 3) -> np.ndarray:
-    out = x.copy()
-    for k in range(1, width + 1):
-        out[k:] = np.maximum(out[k:], x[:-k])
-        out[:-k] = np.maximum(out[:-k], x[k:])
+def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
+    """Samples at k h of retreat, transit, approach; the piece of each sample (0 retreat, 1.. the
+    transit pieces, then the approach) and the time span of each part."""
+    parts: list[tuple[str, float, float]] = []
+    clock = 0.0
+    if "retreat" in lines:
+        parts.append(("retreat", clock, clock + lines["retreat"].duration))
+        clock += lines["retreat"].duration
+    parts.append(("transit", clock, clock + transit.duration))
+    clock += transit.duration
+    if "approach" in lines:
+        parts.append(("approach", clock, clock + lines["approach"].duration))
+        clock += lines["approach"].duration
+    count = int(math.ceil(clock / h - 1e-9)) + 1
+    times = np.arange(count) * h
+    q = np.zeros((count, 6))
+    qd = np.zeros((count, 6))
+    qdd = np.zeros((count, 6))
+    piece = np.zeros(count, dtype=int)
+    transit_pieces = len(transit.pieces)
+    for kind, t0, t1 in parts:
+        # the last part also covers the samples past its end: they hold its final state (at rest)
+        mask = (times >= t0) & ((times < t1) | (kind == parts[-1][0]))
+        if kind == "transit":
+            x, xd, xdd = transit.states(times[mask] - t0)
+            q[mask], qd[mask], qdd[mask] = subspace.full_many(x), _full_rates(xd), _full_rates(xdd)
+            piece[mask] = 1 + transit.piece_of(times[mask] - t0)
+        else:
+            q[mask], qd[mask], qdd[mask] = lines[kind].states(times[mask] - t0)
+            piece[mask] = 0 if kind == "retreat" else transit_pieces + 1
+    tail = times > parts[-1][2]
+    qd[tail] = 0.0
+    qdd[tail] = 0.0
+    return times, q, qd, qdd, piece, tuple(parts)
+
+
+def _full_rates(xd: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(xd), 6))
+    out[:, list(FREE_JOINTS)] = xd
+    out[:, 4] = -xd[:, 1] - xd[:, 2]
     return out
 
 
-def _jerk_bounds(robot: RobotModel, cell: Cell, der: _Derivatives, scale: float) -> tuple[np.ndarray, float]:
-    """What TOPP-RA cannot see: a path-speed cap keeping q''' sdot^3 within half of every jerk
-    budget, and the path jerk bound that keeps q' sdddot within the other half (joints, and the
-    tool tip while a box is held). The cross term 3 q'' sdot sddot is measured, not budgeted."""
-    tiny = 1e-9
-    d1, _, d3 = der.joint
-    jerk = robot.jerk_limit * scale
-    cap = np.min(np.cbrt(0.5 * jerk / np.maximum(d3, tiny)), axis=1)
-    path_jerk = 0.5 * float(np.min(jerk / np.maximum(d1, tiny)))
-    if der.tip is not None:
-        box_jerk = cell.motion.box_jerk_max * scale
-        cap = np.minimum(cap, np.cbrt(0.5 * box_jerk / np.maximum(der.tip[2], tiny)))
-        path_jerk = min(path_jerk, 0.5 * box_jerk / max(float(np.max(der.tip[0])), tiny))
-    return cap, path_jerk
+def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,
+             margin: float) -> _Pieces:
+    """Slow down every piece with a sample over a limit: k = (ratio / margin)^(1/order); the
+    margin grows with every attempt, for peaks that the stretch of one piece moves to the next."""
+    count = len(bounds.transit) + 2
+    factor = np.ones(count)
+    for name, values in ratios.items():
+        order = _ORDER[name]
+        if len(values) == len(times) + 1:  # jerk: between samples k-1 and k
+            at = np.clip(np.arange(len(values)) - 1, 0, len(times) - 1)
+        else:
+            at = np.arange(len(values))
+        for index in np.flatnonzero(values > 1.0):
+            p = piece[at[index]]
+            factor[p] = max(factor[p], (values[index] / margin) ** (1.0 / order))
+    retreat = bounds.retreat.scaled(factor[0]) if bounds.retreat is not None and factor[0] > 1 else bounds.retreat
+    approach = bounds.approach
+    if approach is not None and factor[-1] > 1:
+        approach = approach.scaled(factor[-1])
+    transit = [b.scaled(f) if f > 1 else b for b, f in zip(bounds.transit, factor[1:-1])]
+    return _Pieces(retreat, transit, approach)
+
+
+def _dense_transit(subspace: LevelSubspace, transit: JoinedTransit, velocity: np.ndarray,
+                   max_step: float) -> np.ndarray:
+    """Configurations along the transit, no more than max_step of path (reduced 2-norm) apart."""
+    # on this grid no step is longer than max_step: every joint is within its speed bound
+    dt = max_step / float(np.linalg.norm(velocity))
+    fine = np.linspace(0.0, transit.duration, max(2, int(math.ceil(transit.duration / dt)) + 1))
+    x, _, _ = transit.states(fine)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    keep = [0]
+    for i in range(1, len(x)):
+        if arc[i] - arc[keep[-1]] > max_step:
+            keep.append(i - 1)
+    if keep[-1] != len(x) - 1:
+        keep.append(len(x) - 1)
+    return subspace.full_many(x[keep])

@@ -32,28 +32,26 @@ def assemble(motions: list[MotionPath], timed: list[TimedMotion], tasks: list[Bo
         velocities.append(qd)
         accelerations.append(qdd)
         boxes.append(np.full(len(q), held, dtype=int))
-        knots = timing.path.knots
-        for portion in motion.portions:
-            s_first, s_last = knots[min(portion.first, len(knots) - 1)], knots[min(portion.last, len(knots) - 1)]
-            # widen to the samples that bracket the portion, so it is covered whole
-            k0 = max(0, int(np.searchsorted(timing.s, s_first + 1e-12, side="right")) - 1)
-            k1 = min(len(timing.s) - 1, int(np.searchsorted(timing.s, s_last - 1e-12, side="left")))
-            k1 = len(timing.s) - 1 if portion is motion.portions[-1] else k1
-            segments.append(Segment(portion.kind, (start_sample + k0) * period, (start_sample + k1) * period,
-                                    held, index, portion.scene))
-        arrival = (start_sample + len(timing.s) - 1) * period
+        last = len(timing.positions) - 1
+        for kind, t0, t1 in timing.spans:
+            # widen to the samples that bracket the part, so it is covered whole
+            k0 = int(np.floor(t0 / period + 1e-9))
+            k1 = last if kind == timing.spans[-1][0] else min(last, int(np.ceil(t1 / period - 1e-9)))
+            segments.append(Segment(kind, (start_sample + k0) * period, (start_sample + k1) * period,
+                                    held, index, motion.scenes[kind]))
+        arrival = (start_sample + last) * period
         end = motion.end
         if end.kind in ("grasp", "release"):
             task = tasks[end.box]
             if end.kind == "grasp":
                 held = end.box
                 events.append(Event("grasp", arrival, end.box, task.pick_pose))
-                scene = Scene(motion.portions[-1].scene.placed, None, end.box,
+                scene = Scene(motion.scenes[timing.spans[-1][0]].placed, None, end.box,
                               frozenset({("held_box", task.pick_support)}))
             else:
                 events.append(Event("release", arrival, end.box, task.place_pose))
                 held = -1
-                scene = Scene(tuple(sorted(set(motion.portions[-1].scene.placed) | {end.box})), None, None,
+                scene = Scene(tuple(sorted(set(motion.scenes[timing.spans[-1][0]].placed) | {end.box})), None, None,
                               frozenset({("gripper", f"placed_box_{end.box + 1}")}))
             # arrival sample now belongs to the new holding state; dwell follows
             boxes[-1][-1] = held

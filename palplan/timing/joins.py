@@ -1,0 +1,108 @@
+"""Ruckig through the transit's vias: jerk-limited, time-optimal pieces that join without a stop.
+
+The transit runs in the level-tool sub-space's free joints (A1, A2, A3, A6); A4 and A5 follow
+linearly, so the tool stays level along every piece. Each piece goes from one via's state to the
+next with the via's velocity (zero at a stop) and zero acceleration, except at the two ends, where
+the transit takes over the state of the vertical lines. Rest-to-rest pieces with phase
+synchronisation lie exactly on the straight segment between their vias.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
+
+from palplan.errors import RetimingError
+
+
+@dataclass(frozen=True)
+class JointBounds:
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+    def scaled(self, k: float) -> JointBounds:
+        """The bounds of the same motion run k times slower."""
+        return JointBounds(self.velocity / k, self.acceleration / k**2, self.jerk / k**3)
+
+
+@dataclass(frozen=True)
+class State:
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@dataclass(frozen=True)
+class JoinedTransit:
+    pieces: tuple[Trajectory, ...]
+    starts: np.ndarray  # start time of each piece (s), from 0
+
+    @property
+    def duration(self) -> float:
+        return float(self.starts[-1] + self.pieces[-1].duration)
+
+    def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.clip(t, 0.0, self.duration)
+        which = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
+        out = np.array([self.pieces[i].at_time(float(x - self.starts[i])) for i, x in zip(which, t)])
+        return out[:, 0], out[:, 1], out[:, 2]
+
+    def piece_of(self, t: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
+
+
+def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np.ndarray:
+    """A velocity at every interior via: along the bisector of its two segments, at `fraction` of
+    the top speed in that direction, less the sharper the corner (zero for a turn back)."""
+    out = np.zeros_like(vias)
+    for i in range(1, len(vias) - 1):
+        before = vias[i] - vias[i - 1]
+        after = vias[i + 1] - vias[i]
+        u, w = before / np.linalg.norm(before), after / np.linalg.norm(after)
+        direction = u + w
+        norm = np.linalg.norm(direction)
+        if fraction <= 0.0 or norm < 1e-9:
+            continue
+        direction /= norm
+        top = float(np.min(bounds.velocity / np.maximum(np.abs(direction), 1e-12)))
+        out[i] = direction * top * fraction * 0.5 * (1.0 + float(u @ w))
+    return out
+
+
+def join_vias(start: State, end: State, vias: np.ndarray, velocities: np.ndarray,
+              bounds: list[JointBounds], label: str) -> JoinedTransit:
+    """vias (K, n) from the start state's position to the end state's; bounds per piece (K - 1)."""
+    dofs = vias.shape[1]
+    otg, pieces, starts, clock = Ruckig(dofs), [], [], 0.0
+    count = len(vias) - 1
+    for i in range(count):
+        inp = InputParameter(dofs)
+        first, last = i == 0, i == count - 1
+        inp.current_position = vias[i].tolist()
+        inp.current_velocity = (start.velocity if first else velocities[i]).tolist()
+        inp.current_acceleration = (start.acceleration if first else np.zeros(dofs)).tolist()
+        inp.target_position = vias[i + 1].tolist()
+        # a via's speed cannot be above a slower piece's limit (the end's is kept within them by the caller)
+        inp.target_velocity = (end.velocity if last else
+                               np.clip(velocities[i + 1], -bounds[i].velocity, bounds[i].velocity)).tolist()
+        inp.target_acceleration = (end.acceleration if last else np.zeros(dofs)).tolist()
+        inp.max_velocity = bounds[i].velocity.tolist()
+        inp.max_acceleration = bounds[i].acceleration.tolist()
+        inp.max_jerk = bounds[i].jerk.tolist()
+        inp.synchronization = Synchronization.Phase
+        trajectory = Trajectory(dofs)
+        try:
+            result = otg.calculate(inp, trajectory)
+        except RuckigError as exc:
+            raise RetimingError(f"{label}: Ruckig rejects transit piece {i + 1} ({exc})") from None
+        except ValueError:  # an error code the binding has no name for (-101: no synchronised profile)
+            raise RetimingError(f"{label}: Ruckig finds no transit piece {i + 1} (no synchronised profile)") from None
+        if result != Result.Working:
+            raise RetimingError(f"{label}: Ruckig finds no transit piece {i + 1} ({result})")
+        pieces.append(trajectory)
+        starts.append(clock)
+        clock += float(trajectory.duration)
+    return JoinedTransit(pieces=tuple(pieces), starts=np.array(starts))

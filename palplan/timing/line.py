@@ -1,0 +1,112 @@
+"""The time law of a vertical line: a jerk-limited height h(t) from rest to a chosen top speed.
+
+The tool point moves straight up (or, run backwards, down), so the box's acceleration and jerk are
+exactly h'' and h'''; the joints follow q(h), a spline through the IK points of the line, with
+q' = q_h h', q'' = q_hh h'^2 + q_h h''. Ruckig gives the time-optimal h(t) under constant bounds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
+from scipy.interpolate import CubicSpline
+
+from palplan.errors import RetimingError
+
+
+@dataclass(frozen=True)
+class LineBounds:
+    """Bounds on the height's speed, acceleration and jerk (m/s, m/s^2, m/s^3)."""
+
+    speed: float
+    acceleration: float
+    jerk: float
+
+    def scaled(self, k: float) -> LineBounds:
+        """The bounds of the same law run k times slower."""
+        return LineBounds(self.speed / k, self.acceleration / k**2, self.jerk / k**3)
+
+
+@dataclass(frozen=True)
+class LineLaw:
+    """h(t) from rest at the line's foot to (length, top_speed, 0); reversed for an approach."""
+
+    shape: CubicSpline  # q(h), h in [0, length]
+    trajectory: Trajectory
+    length: float
+    top_speed: float
+    reversed: bool
+
+    @property
+    def duration(self) -> float:
+        return float(self.trajectory.duration)
+
+    def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q', q'' at times t (0 = start of this piece)."""
+        t = np.clip(t, 0.0, self.duration)
+        local = self.duration - t if self.reversed else t
+        hs = np.array([self.trajectory.at_time(float(x)) for x in local])[:, :, 0]  # (K, 3): h, h', h''
+        h, hd, hdd = np.clip(hs[:, 0], 0.0, self.length), hs[:, 1], hs[:, 2]
+        q_h, q_hh = self.shape(h, 1), self.shape(h, 2)
+        sign = -1.0 if self.reversed else 1.0
+        return (self.shape(h), sign * q_h * hd[:, None], q_hh * (hd * hd)[:, None] + q_h * hdd[:, None])
+
+    def top_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q', q'' where the line meets the transit (its top)."""
+        q_h, q_hh = self.shape(self.length, 1), self.shape(self.length, 2)
+        sign = -1.0 if self.reversed else 1.0
+        return self.shape(self.length), sign * q_h * self.top_speed, q_hh * self.top_speed**2
+
+
+def line_shape(heights: np.ndarray, points: np.ndarray) -> CubicSpline:
+    return CubicSpline(heights, points, bc_type="not-a-knot")
+
+
+def reachable_speed(length: float, acceleration: float, jerk: float) -> float:
+    """The highest speed reached from rest within `length` (ending with zero acceleration)."""
+    corner = acceleration**2 / jerk  # speed gained by one jerk-up, jerk-down pair at full acceleration
+    # without a constant-acceleration phase the distance is v sqrt(v / j)
+    v = (length * math.sqrt(jerk)) ** (2.0 / 3.0)
+    if v <= corner:
+        return v
+    # else v^2/(2a) + v a/(2j) = length
+    b = acceleration**2 / jerk
+    return (-b + math.sqrt(b * b + 8.0 * acceleration * length)) / 2.0
+
+
+def line_law(shape: CubicSpline, length: float, bounds: LineBounds, top: float, reversed_: bool,
+             label: str) -> LineLaw:
+    """Time-optimal h(t) from rest to the top at speed `top` (within reach: see reachable_speed)."""
+    otg, inp, trajectory = Ruckig(1), InputParameter(1), Trajectory(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [top], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [bounds.speed], [bounds.acceleration], [bounds.jerk]
+    inp.min_velocity = [0.0]  # straight up, never back
+    inp.synchronization = Synchronization.Time
+    try:
+        result = otg.calculate(inp, trajectory)
+    except (RuckigError, ValueError) as exc:
+        raise RetimingError(f"{label}: no time law for the vertical line ({exc})") from None
+    if result != Result.Working:
+        raise RetimingError(f"{label}: no time law for the vertical line (Ruckig: {result})")
+    return LineLaw(shape=shape, trajectory=trajectory, length=length, top_speed=top, reversed=reversed_)
+
+
+def line_bounds(shape: CubicSpline, length: float, velocity: np.ndarray, acceleration: np.ndarray,
+                jerk: np.ndarray, box_acceleration: float | None, box_jerk: float | None) -> LineBounds:
+    """Height bounds that keep q_h h' (and, to first order, q_h h'', q_h h''') within the joint
+    limits, and h'', h''' within the box's while one is held. The curvature terms are measured on
+    the samples afterwards."""
+    probe = np.linspace(0.0, length, 41)
+    slope = np.max(np.abs(shape(probe, 1)), axis=0) + 1e-12  # rad per metre, per joint
+    speed = float(np.min(velocity / slope))
+    acc = float(np.min(acceleration / slope))
+    jrk = float(np.min(jerk / slope))
+    if box_acceleration is not None:
+        acc = min(acc, box_acceleration)
+    if box_jerk is not None:
+        jrk = min(jrk, box_jerk)
+    return LineBounds(speed, acc, jrk)

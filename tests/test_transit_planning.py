@@ -1,0 +1,58 @@
+"""The transit planner's three ways, each forced: the straight line, a preferred polyline, OMPL."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from palplan.errors import PlanningError
+from palplan.planning.subspace import level_subspace
+from palplan.planning.transit import plan_transit, polyline_valid
+
+MAX_STEP = 0.01
+
+
+def _ends(cell, robot):
+    subspace = level_subspace(cell, robot)
+    start = subspace.full(np.array([-0.3, -1.2, 1.4, 0.0]))
+    goal = subspace.full(np.array([1.2, -1.0, 1.2, 1.0]))
+    return subspace, start, goal
+
+
+def _ball_free(subspace, centre, radius):
+    """A joint-space ball of forbidden configurations (an obstacle the planner knows nothing of)."""
+    def valid(q):
+        return float(np.linalg.norm(subspace.reduced(q) - centre)) > radius
+    return valid
+
+
+def test_straight_line_when_free(cell, robot):
+    subspace, start, goal = _ends(cell, robot)
+    path, stats = plan_transit(robot, subspace, start, goal, lambda q: True, cell.planner, MAX_STEP, 1, "t")
+    assert stats["planner"] == "direct" and len(path) == 2
+
+
+def test_preferred_polyline_then_ompl_around_an_obstacle(cell, robot):
+    subspace, start, goal = _ends(cell, robot)
+    middle = (subspace.reduced(start) + subspace.reduced(goal)) / 2.0
+    valid = _ball_free(subspace, middle, 0.4)
+    detour = subspace.full(middle + np.array([0.0, 0.0, 0.0, 1.5]))
+    blocked = subspace.full(middle)
+    # the first preferred polyline is blocked, the second goes round
+    path, stats = plan_transit(robot, subspace, start, goal, valid, cell.planner, MAX_STEP, 1, "t",
+                               [blocked[None, :], detour[None, :]])
+    assert stats["planner"] == "preferred 2" and len(path) == 3
+    # without a preferred way round, OMPL finds one; the polyline is free at the check step
+    path, stats = plan_transit(robot, subspace, start, goal, valid, cell.planner, MAX_STEP, 1, "t")
+    assert stats["planner"] == cell.planner.algorithm
+    assert np.allclose(path[0], subspace.reduced(start)) and np.allclose(path[-1], subspace.reduced(goal))
+    assert polyline_valid(lambda x: valid(subspace.full(x)), path, MAX_STEP)
+    again, _ = plan_transit(robot, subspace, start, goal, valid, cell.planner, MAX_STEP, 1, "t")
+    assert np.array_equal(path, again)  # same seed, same path
+
+
+def test_no_way_through_is_reported(cell, robot):
+    subspace, start, goal = _ends(cell, robot)
+    centre = subspace.reduced(goal)
+    with pytest.raises(PlanningError, match="goal is in collision"):
+        plan_transit(robot, subspace, start, goal, _ball_free(subspace, centre, 0.2), cell.planner, MAX_STEP, 1, "t")
