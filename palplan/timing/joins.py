@@ -27,6 +27,9 @@ class JointBounds:
         """The bounds of the same motion run k times slower."""
         return JointBounds(self.velocity / k, self.acceleration / k**2, self.jerk / k**3)
 
+    def divided(self, speed: float, acceleration: float, jerk: float) -> JointBounds:
+        return JointBounds(self.velocity / speed, self.acceleration / acceleration, self.jerk / jerk)
+
 
 @dataclass(frozen=True)
 class State:

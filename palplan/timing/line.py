@@ -29,6 +29,9 @@ class LineBounds:
         """The bounds of the same law run k times slower."""
         return LineBounds(self.speed / k, self.acceleration / k**2, self.jerk / k**3)
 
+    def divided(self, speed: float, acceleration: float, jerk: float) -> LineBounds:
+        return LineBounds(self.speed / speed, self.acceleration / acceleration, self.jerk / jerk)
+
 
 @dataclass(frozen=True)
 class LineLaw:

@@ -155,7 +155,8 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
             timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=spans,
                                 duration=spans[-1][2], candidate=candidate, attempts=attempt, peak_ratios=worst)
             return timed, transit
-        bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt)
+        bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt,
+                          whole=attempt > cell.timing.max_attempts // 2)
     detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
     raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
                         f"(peak / limit: {detail})")
@@ -224,11 +225,14 @@ def _full_rates(xd: np.ndarray) -> np.ndarray:
 
 
 def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,
-             margin: float) -> _Pieces:
-    """Slow down every piece with a sample over a limit: k = (ratio / margin)^(1/order); the
-    margin grows with every attempt, for peaks that the stretch of one piece moves to the next."""
+             margin: float, whole: bool) -> _Pieces:
+    """Lower the bounds of every piece with a sample over a limit, by ratio / margin: the bound
+    of that quantity (a joint's speed, acceleration or jerk), both speed and acceleration for the
+    box's acceleration (k^2 and k of a time stretch), all three for its jerk; with `whole`, the
+    whole piece runs slower (k = (ratio / margin)^(1/order)). The margin grows with every
+    attempt, for peaks that slowing one piece moves to the next."""
     count = len(bounds.transit) + 2
-    factor = np.ones(count)
+    factors = np.ones((count, 3))  # divisors of speed, acceleration, jerk
     for name, values in ratios.items():
         order = _ORDER[name]
         if len(values) == len(times) + 1:  # jerk: between samples k-1 and k
@@ -236,14 +240,23 @@ def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, 
         else:
             at = np.arange(len(values))
         for index in np.flatnonzero(values > 1.0):
+            excess = values[index] / margin
+            if whole or name == "box jerk":
+                k = excess ** (1.0 / order)
+                wanted = np.array([k, k * k, k**3])
+            elif name == "box acceleration":
+                wanted = np.array([np.sqrt(excess), excess, 1.0])
+            else:
+                wanted = np.ones(3)
+                wanted[order - 1] = excess
             p = piece[at[index]]
-            factor[p] = max(factor[p], (values[index] / margin) ** (1.0 / order))
-    retreat = bounds.retreat.scaled(factor[0]) if bounds.retreat is not None and factor[0] > 1 else bounds.retreat
-    approach = bounds.approach
-    if approach is not None and factor[-1] > 1:
-        approach = approach.scaled(factor[-1])
-    transit = [b.scaled(f) if f > 1 else b for b, f in zip(bounds.transit, factor[1:-1])]
-    return _Pieces(retreat, transit, approach)
+            factors[p] = np.maximum(factors[p], wanted)
+
+    def lowered(b, f):
+        return b if b is None or np.all(f <= 1.0) else b.divided(*f)
+
+    transit = [lowered(b, f) for b, f in zip(bounds.transit, factors[1:-1])]
+    return _Pieces(lowered(bounds.retreat, factors[0]), transit, lowered(bounds.approach, factors[-1]))
 
 
 def _dense_transit(subspace: LevelSubspace, transit: JoinedTransit, velocity: np.ndarray,
