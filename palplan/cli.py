@@ -19,6 +19,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan = sub.add_parser("plan", help="plan a cell and write out/<cell>/ (trajectory files, replay, plots)")
     plan.add_argument("cell", help="cell description (TOML)")
     plan.add_argument("--out", default="out", help="output folder (default: out)")
+    plan.add_argument("--pallets", type=_positive_int, default=1,
+                      help="pallets in a row, an empty one replacing each full one (default: 1); "
+                           "written to out/<cell>-<N>-pallets/ when more than one")
     _file_command(sub, "export-mcap", "write a Foxglove MCAP of a palplan trajectory",
                   "MCAP file (default: beside the trajectory, .mcap)")
     _file_command(sub, "plot", "write PNG plots of a trajectory", "folder for the PNG files", out_required=True)
@@ -29,6 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
     validate.add_argument("--json", action="store_true", help="print the report as one JSON document")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def _file_command(sub, name: str, help_text: str, out_help: str, out_required: bool = False) -> None:
@@ -49,12 +62,12 @@ def _plan(args: argparse.Namespace) -> int:
     from palplan.replay.page import replay_html
 
     began = time.perf_counter()
-    result = plan(args.cell)
+    result = plan(args.cell, args.pallets)
     traj = result.trajectory
     summary = result.summary()
     document = trajectory_document(traj, result.cell, result.robot, __version__, summary)
     started = time.perf_counter()
-    target = Path(args.out) / result.cell.name
+    target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
     # replay and plots are made from the samples as exported, so they match what other tools read
     exported = as_exported(traj)
     files = {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document),

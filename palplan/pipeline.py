@@ -16,7 +16,7 @@ from palplan.errors import PlanningError
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
 from palplan.robot.model import RobotModel, load_robot
-from palplan.timing.motion import time_motion
+from palplan.timing.motion import TimedMotion, time_motion
 from palplan.trajectory.assemble import assemble
 from palplan.types import MotionPath, Trajectory
 from palplan.validate.checks import CheckResult
@@ -36,7 +36,8 @@ class PlanResult:
     def summary(self) -> dict:
         releases = [e.time for e in self.trajectory.events if e.kind == "release"]
         boxes = len(releases)
-        return {"boxes_placed": boxes, "duration_s": round(self.trajectory.duration, 6),
+        pallets = max(t.pallet for t in self.tasks) + 1 if self.tasks else 0
+        return {"boxes_placed": boxes, "pallets": pallets, "duration_s": round(self.trajectory.duration, 6),
                 "time_per_box_s": round(self.trajectory.duration / boxes, 6) if boxes else None,
                 "last_release_s": round(releases[-1], 6) if releases else None}
 
@@ -58,12 +59,13 @@ def _all_free(checker: SceneChecker):
     return free
 
 
-def plan(cell_path: str) -> PlanResult:
-    """Plan the cell's whole job. Raises CellError, UnreachableError, PlanningError or RetimingError."""
+def plan(cell_path: str, pallets: int = 1) -> PlanResult:
+    """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
+    Raises CellError, UnreachableError, PlanningError or RetimingError."""
     watch = _Stopwatch()
     cell = watch.run("cell", load_cell, cell_path)
     robot = watch.run("robot model", load_robot, cell)
-    tasks = box_tasks(cell)
+    tasks = box_tasks(cell, pallets)
     subspace = level_subspace(cell, robot)
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding
@@ -72,8 +74,12 @@ def plan(cell_path: str) -> PlanResult:
     radii = displacement_bounds(robot, world.link_prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
-    timed = [watch.run("timing", time_motion, robot, cell, subspace, m,
-                       _all_free(SceneChecker(world, m.scenes["transit"], tasks)), max_step) for m in motions]
+    timed: list[TimedMotion] = []
+    for m in motions:
+        # a repeated path has the same time law
+        timed.append(timed[m.reuses] if m.reuses is not None else
+                     watch.run("timing", time_motion, robot, cell, subspace, m,
+                               _all_free(SceneChecker(world, m.scenes["transit"], tasks)), max_step))
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)

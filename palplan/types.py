@@ -44,6 +44,7 @@ class MotionPath:
     approach: VerticalLine | None  # up from the end, run downwards (none to home)
     scenes: dict[str, Scene]  # "retreat" | "transit" | "approach" -> what is where, and allowed touches
     plan_stats: dict = field(default_factory=dict)
+    reuses: int | None = None  # index of an earlier motion with the same path (same slots, same scene)
 
 
 @dataclass(frozen=True)

@@ -91,3 +91,30 @@ def test_same_cell_and_seed_give_identical_files(plan_dir, tmp_path):
     assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path)]) == 0
     for name in ("trajectory.csv", "trajectory.json"):
         assert (tmp_path / "default" / name).read_bytes() == (plan_dir / name).read_bytes()
+
+
+def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell):
+    from palplan.cellfile.pattern import box_tasks
+    from palplan.pipeline import plan
+    from palplan.validate.derive import box_states
+
+    result = plan(cell.path, pallets=2)
+    assert all(c.ok for c in result.checks), [c.line() for c in result.checks if not c.ok]
+    assert result.summary()["boxes_placed"] == 12 and result.summary()["pallets"] == 2
+    motions = result.motions
+    assert len(motions) == 25
+    # pallet 2's motions after its first grasp repeat pallet 1's: same path, same time law
+    reused = [m for m in motions if m.reuses is not None]
+    assert len(reused) >= 10
+    for m in reused:
+        first = motions[m.reuses]
+        assert np.array_equal(m.transit, first.transit)
+        assert m.start.kind == first.start.kind and m.end.kind == first.end.kind
+    # the pallet is empty again once box 7 is held; box 7 goes where box 1 went
+    tasks = box_tasks(cell, 2)
+    states = box_states(result.trajectory.box, tasks)
+    holding_7 = [s for s in states if s.held == 6]
+    assert holding_7 and all(s.placed == () for s in holding_7)
+    assert np.allclose(tasks[6].place_pose, tasks[0].place_pose)
+    before_7 = [s for s, b in zip(states, result.trajectory.box) if b == -1 and s.waiting == 6]
+    assert before_7 and len(before_7[0].placed) == 6  # still the full pallet while it retreats

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -31,28 +32,46 @@ def tool_targets(cell: Cell, box_pose: np.ndarray) -> list[np.ndarray]:
 
 
 def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask]) -> list[RestState]:
-    """home, grasp 1, release 1, ..., home: IK for each, chosen by continuity from the one before."""
+    """home, grasp 1, release 1, ..., home: IK for each, chosen by continuity from the one before.
+    The same slot reached from the same configuration (on the next pallet) is solved once."""
     weights = 1.0 / robot.velocity_limit  # joint distance in seconds at full speed
     home = RestState("home", None, cell.robot.home.copy(), tool_pose(robot, cell.robot.home))
     states = [home]
     problems: list[str] = []
     previous = home.q
+    solved: dict[tuple, np.ndarray | None] = {}
+    known: dict[tuple, list[np.ndarray]] = {}  # solutions found per slot
     for task in tasks:
         for kind, box_pose in (("grasp", task.pick_pose), ("release", task.place_pose)):
-            targets = tool_targets(cell, box_pose)
-            solutions = [s for s in solve_ik(robot, targets, previous, cell.ik, weights)
-                         if subspace.distance(s.q) < 1e-4]
-            if not solutions:
-                problems.append(f"{task.label} {kind} at {np.round(box_pose[:3, 3], 4).tolist()}: "
-                                + diagnose_unreachable(cell, robot, targets, previous, weights))
+            key = (kind, task.slot, previous.tobytes())
+            if key not in solved:
+                targets = tool_targets(cell, box_pose)
+                solutions = [s for s in solve_ik(robot, targets, previous, cell.ik, weights)
+                             if subspace.distance(s.q) < 1e-4]
+                solved[key] = _snap(subspace.project(solutions[0].q), known.setdefault((kind, task.slot), [])) \
+                    if solutions else None
+                if not solutions:
+                    problems.append(f"{task.label} {kind} at {np.round(box_pose[:3, 3], 4).tolist()}: "
+                                    + diagnose_unreachable(cell, robot, targets, previous, weights))
+            q = solved[key]
+            if q is None:
                 continue
-            q = subspace.project(solutions[0].q)
             states.append(RestState(kind, task.index, q, tool_pose(robot, q)))
             previous = q
     if problems:
         raise UnreachableError(cell.path, problems)
     states.append(home)
     return states
+
+
+def _snap(q: np.ndarray, known: list[np.ndarray]) -> np.ndarray:
+    """The solution found before for this slot when q is the same one to within 1e-7 rad (other
+    seeds converge to it with other rounding), so that paths repeat exactly pallet after pallet."""
+    for other in known:
+        if np.max(np.abs(other - q)) < 1e-7:
+            return other
+    known.append(q)
+    return q
 
 
 def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray,
@@ -81,21 +100,39 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
                            cell.planner.line_point_spacing)
     placed: list[int] = []
     motions: list[MotionPath] = []
+    seen: dict[tuple, int] = {}
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
         held = start.box if start.kind == "grasp" else None
         waiting = end.box if end.kind == "grasp" else None
+        if held is not None and placed and tasks[placed[-1]].pallet != tasks[held].pallet:
+            placed = []  # the full pallet has given way to an empty one
         label = f"motion {index + 1} ({_describe(start)} -> {_describe(end)})"
         base = Scene(placed=tuple(placed), waiting=waiting, held=held)
         scenes = {"transit": base}
+        if start.kind != "home":
+            scenes["retreat"] = Scene(base.placed, base.waiting, held, _touching(start, tasks, held))
+        if end.kind != "home":
+            scenes["approach"] = Scene(base.placed, base.waiting, held, _touching(end, tasks, held))
+        # the same slots, configurations and scene as a motion before (on an earlier pallet): the
+        # same path
+        key = (start.kind, _slot(start, tasks), start.q.tobytes(), end.kind, _slot(end, tasks), end.q.tobytes(),
+               tuple(tasks[b].slot for b in placed), held is not None, waiting is not None)
+        if key in seen:
+            first = motions[seen[key]]
+            motions.append(replace(first, label=label, start=start, end=end, held=held, scenes=scenes,
+                                   plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0},
+                                   reuses=seen[key]))
+            if end.kind == "release":
+                placed.append(end.box)
+            continue
+        seen[key] = index
         retreat = approach = None
         if start.kind != "home":
             retreat = VerticalLine(heights, vertical_line(robot, subspace, start.q, start.tool_pose, heights,
                                                           cell.ik, f"{label} retreat", cell.path))
-            scenes["retreat"] = Scene(base.placed, base.waiting, held, _touching(start, tasks, held))
         if end.kind != "home":
             approach = VerticalLine(heights, vertical_line(robot, subspace, end.q, end.tool_pose, heights,
                                                            cell.ik, f"{label} approach", cell.path))
-            scenes["approach"] = Scene(base.placed, base.waiting, held, _touching(end, tasks, held))
         top_start = retreat.points[-1] if retreat is not None else start.q
         top_end = approach.points[-1] if approach is not None else end.q
         checker = SceneChecker(world, base, tasks)
@@ -134,6 +171,10 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: 
         if vias:
             tries.append(np.array(vias))
     return tries
+
+
+def _slot(state: RestState, tasks: list[BoxTask]) -> int | None:
+    return None if state.box is None else tasks[state.box].slot
 
 
 def _describe(state: RestState) -> str:

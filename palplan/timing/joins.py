@@ -84,9 +84,17 @@ def join_vias(start: State, end: State, vias: np.ndarray, velocities: np.ndarray
     for i in range(count):
         inp = InputParameter(dofs)
         first, last = i == 0, i == count - 1
-        inp.current_position = vias[i].tolist()
-        inp.current_velocity = (start.velocity if first else velocities[i]).tolist()
-        inp.current_acceleration = (start.acceleration if first else np.zeros(dofs)).tolist()
+        if first:
+            inp.current_position, inp.current_velocity = vias[0].tolist(), start.velocity.tolist()
+            inp.current_acceleration = start.acceleration.tolist()
+        else:
+            # from where the piece before really ended (Ruckig lands within ~1e-8 of its target;
+            # a jump of that size would be a jerk spike of 0.2 rad/s^3 on the 4 ms clock), with
+            # the via's exact velocity and acceleration: a stop stays a stop, so phase
+            # synchronisation keeps a rest-to-rest piece on its straight segment
+            inp.current_position = pieces[-1].at_time(pieces[-1].duration)[0]
+            inp.current_velocity = np.clip(velocities[i], -bounds[i - 1].velocity, bounds[i - 1].velocity).tolist()
+            inp.current_acceleration = [0.0] * dofs
         inp.target_position = vias[i + 1].tolist()
         # a via's speed cannot be above a slower piece's limit (the end's is kept within them by the caller)
         inp.target_velocity = (end.velocity if last else

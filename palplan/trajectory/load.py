@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from palplan.cellfile.load import load_cell
-from palplan.cellfile.pattern import BoxTask, box_tasks
+from palplan.cellfile.pattern import BoxTask, box_tasks, pallets_in
 from palplan.cellfile.schema import Cell
 from palplan.errors import TrajectoryReadError
 from palplan.robot.model import RobotModel, load_robot
@@ -32,7 +32,8 @@ def load_trajectory_file(path: str, cell_path: str | None = None) -> LoadedTraje
     broken = [c for c in structure_checks(raw, cell) if not c.ok]
     if broken:
         raise TrajectoryReadError(f"{path}: {broken[0].name} fails ({broken[0].where}); see palplan validate")
-    tasks = box_tasks(cell)
+    box = raw.column("box")
+    tasks = box_tasks(cell, 1 if box is None else pallets_in(box, cell))
     traj, _ = trajectory_from_raw(raw, robot, cell, tasks)
     recorded = (raw.metadata or {}).get("segments")
     if isinstance(recorded, list) and recorded:

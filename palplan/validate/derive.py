@@ -54,8 +54,8 @@ class BoxState:
 
 def box_states(box: np.ndarray, tasks: list[BoxTask]) -> list[BoxState]:
     """Per sample: a box is placed once the column leaves it, the next ungrasped box waits while
-    the gripper is empty. Indices outside the cell's boxes are ignored (the structure check
-    reports them)."""
+    the gripper is empty; a full pallet gives way to an empty one when the first box for the next
+    pallet is grasped. Indices outside the job's boxes are ignored (the checks report them)."""
     count = len(tasks)
     placed: list[int] = []
     grasped: set[int] = set()
@@ -68,6 +68,8 @@ def box_states(box: np.ndarray, tasks: list[BoxTask]) -> list[BoxState]:
         held_box = held if 0 <= held < count else None
         if held_box is not None:
             grasped.add(held_box)
+            if placed and tasks[placed[-1]].pallet != tasks[held_box].pallet:
+                placed = []
         waiting = next((t.index for t in tasks if t.index not in grasped), None) if held < 0 else None
         states.append(BoxState(held_box, tuple(placed), waiting))
         previous = held

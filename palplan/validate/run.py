@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from palplan.cellfile.load import load_cell
-from palplan.cellfile.pattern import BoxTask, box_tasks
+from palplan.cellfile.pattern import BoxTask, box_tasks, boxes_per_pallet, pallets_in
 from palplan.cellfile.schema import Cell
 from palplan.errors import CellError, TrajectoryReadError
 from palplan.export.csv_file import COLUMNS
@@ -73,11 +73,10 @@ def structure_checks(raw: RawTrajectory, cell: Cell) -> list[CheckResult]:
                                else "-", f"every step {period} s within {PERIOD_TOLERANCE_S} s (no gaps)"))
     box = raw.column("box")
     if box is not None and np.all(np.isfinite(box)):
-        count = cell.pallet.layers * len(cell.pallet.stacks_xy)
-        bad = np.flatnonzero((box != np.round(box)) | (box < -1) | (box >= count))
+        bad = np.flatnonzero((box != np.round(box)) | (box < -1))
         results.append(CheckResult("structure: box column", bad.size == 0, float(bad.size), 0.0, "bad values",
                                    f"row {bad[0] + 2}: box = {box[bad[0]]:g}" if bad.size else "-",
-                                   f"-1 or a box index 0..{count - 1}"))
+                                   f"-1 or a box index 0, 1, ... ({boxes_per_pallet(cell)} per pallet)"))
     return results
 
 
@@ -102,7 +101,7 @@ def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
 
 def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bool = True) -> list[CheckResult]:
     """All checks of an in-memory trajectory, with events and scenes derived from its samples."""
-    tasks = box_tasks(cell)
+    tasks = box_tasks(cell, pallets_in(traj.box, cell))
     derived = Trajectory(times=traj.times, positions=traj.positions, velocities=traj.velocities,
                          accelerations=traj.accelerations, box=traj.box,
                          events=tuple(events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)),
@@ -144,8 +143,10 @@ def validate_file(trajectory_path: str, cell_path: str | None = None) -> Validat
     if not all(c.ok for c in structure):
         return ValidationReport(trajectory_path, resolved, count, 0.0, structure,
                                 skipped="the other checks need a sound structure")
-    traj, stored = trajectory_from_raw(raw, robot, cell, box_tasks(cell))
-    checks = structure + all_checks(robot, cell, traj, box_tasks(cell), stored)
+    box = raw.column("box")
+    tasks = box_tasks(cell, 1 if box is None else pallets_in(box, cell))
+    traj, stored = trajectory_from_raw(raw, robot, cell, tasks)
+    checks = structure + all_checks(robot, cell, traj, tasks, stored)
     return ValidationReport(trajectory_path, resolved, count, float(traj.times[-1]), checks)
 
 
