@@ -13,9 +13,12 @@ from pathlib import Path
 
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from palplan import __version__
 from palplan.baseline import run_report_controller
 from palplan.collision.check import SceneChecker
+from palplan.collision.fast import FastChecker
 from palplan.export.atomic import write_files_atomically
+from palplan.export.bundle import plan_files
 from palplan.pipeline import PlanResult, plan
 
 
@@ -51,74 +54,107 @@ def report_controller(result: PlanResult) -> dict:
             "reached_all": run.reached_all, "peak_speed_fraction": run.peak_speed_ratio}
 
 
-def one_run(cell: str) -> tuple[PlanResult, float, int, float, int]:
-    calls = {"n": 0, "t": 0.0}
-    original = SceneChecker.valid
+def one_run(cell: str, pallets: int) -> dict:
+    """One plan with its export (files built in memory, as `palplan plan` writes them)."""
+    counters = {"planner": [FastChecker, 0, 0.0], "validator": [SceneChecker, 0, 0.0]}
+    originals = {name: entry[0].valid for name, entry in counters.items()}
 
-    def counted(self, q):
-        began = time.perf_counter()
-        try:
-            return original(self, q)
-        finally:
-            calls["n"] += 1
-            calls["t"] += time.perf_counter() - began
+    def counting(name):
+        original = originals[name]
 
-    SceneChecker.valid = counted
+        def counted(self, q):
+            began = time.perf_counter()
+            try:
+                return original(self, q)
+            finally:
+                counters[name][1] += 1
+                counters[name][2] += time.perf_counter() - began
+        return counted
+
+    for name, entry in counters.items():
+        entry[0].valid = counting(name)
     began = time.perf_counter()
     try:
-        result = plan(cell)
+        result = plan(cell, pallets)
+        exported = time.perf_counter()
+        files = plan_files(result, __version__)
+        result.stage_seconds["export"] = time.perf_counter() - exported
     finally:
-        SceneChecker.valid = original
+        for name, entry in counters.items():
+            entry[0].valid = originals[name]
     wall = time.perf_counter() - began
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
-    return result, wall, calls["n"], (calls["t"] / calls["n"] if calls["n"] else 0.0), peak
+    checks = {name: {"count": entry[1], "mean_us": entry[2] / entry[1] * 1e6 if entry[1] else 0.0}
+              for name, entry in counters.items()}
+    ompl = sum(m.plan_stats.get("time_s", 0.0) for m in result.motions)
+    return {"result": result, "wall_s": wall, "checks": checks, "peak_bytes": peak,
+            "transit_queries_s": ompl, "bytes": sum(len(v) for v in files.values())}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="palplan-bench")
-    parser.add_argument("--cell", default="cell/default.toml")
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--out", default="out")
-    args = parser.parse_args(argv)
-    runs = [one_run(args.cell) for _ in range(args.repeat)]
-    result = runs[0][0]
-    walls = [r[1] for r in runs]
-    stages = {k: statistics.median(r[0].stage_seconds[k] for r in runs) for k in result.stage_seconds}
+def job_figures(cell: str, pallets: int, repeat: int) -> dict:
+    runs = [one_run(cell, pallets) for _ in range(repeat)]
+    result: PlanResult = runs[0]["result"]
+    walls = [r["wall_s"] for r in runs]
+    stages = {k: statistics.median(r["result"].stage_seconds.get(k, 0.0) for r in runs)
+              for k in result.stage_seconds}
+    queries = [r["transit_queries_s"] for r in runs]
     duration = result.trajectory.duration
     boxes = result.summary()["boxes_placed"]
     bound = physical_bound(result)
     controller = report_controller(result)
-    figures = {
-        "cell": args.cell, "repetitions": args.repeat,
+    return {
+        "pallets": pallets, "boxes": boxes, "repetitions": repeat,
         "wall_s": {"median": statistics.median(walls), "min": min(walls), "max": max(walls)},
         "stage_wall_s_median": stages,
-        "collision_checks": runs[0][2], "collision_check_mean_us": runs[0][3] * 1e6,
-        "peak_memory_mb": runs[0][4] / 2**20,
+        "transit_queries_s_median": statistics.median(queries),
+        "motions": len(result.motions), "motions_reused": sum(m.reuses is not None for m in result.motions),
+        "collision_checks": runs[0]["checks"], "peak_memory_mb": max(r["peak_bytes"] for r in runs) / 2**20,
+        "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
         "physical_bound_s": bound["total_s"], "ratio_to_bound": duration / bound["total_s"],
         "report_controller": controller,
         "speedup_vs_report_controller": controller["total_s"] / duration,
         "bound_per_motion_s": bound["motions_s"],
     }
-    print(f"palplan bench: {args.cell}, {args.repeat} runs")
-    print(f"  plan wall time      median {figures['wall_s']['median']:.2f} s "
-          f"(min {figures['wall_s']['min']:.2f}, max {figures['wall_s']['max']:.2f})")
-    for stage, seconds in stages.items():
+
+
+def print_job(name: str, figures: dict) -> None:
+    wall = figures["wall_s"]
+    print(f"{name}: {figures['pallets']} pallet(s), {figures['boxes']} boxes, {figures['motions']} motions "
+          f"({figures['motions_reused']} reused), {figures['repetitions']} runs")
+    print(f"  wall time, export included  median {wall['median']:.2f} s (min {wall['min']:.2f}, max {wall['max']:.2f})")
+    for stage, seconds in figures["stage_wall_s_median"].items():
         print(f"    {stage:18} {seconds:8.3f} s")
-    print(f"  collision checks    {figures['collision_checks']} (mean {figures['collision_check_mean_us']:.0f} us)")
-    print(f"  peak memory (RSS)  {figures['peak_memory_mb']:.0f} MB")
-    print(f"  trajectory          {duration:.2f} s, {figures['time_per_box_s']:.2f} s per box, "
+    print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s")
+    for who, c in figures["collision_checks"].items():
+        print(f"  collision checks ({who:9}) {c['count']} (mean {c['mean_us']:.0f} us)")
+    print(f"  peak memory (RSS)  {figures['peak_memory_mb']:.0f} MB; files {figures['output_mb']:.1f} MB")
+    print(f"  trajectory          {figures['trajectory_s']:.2f} s, {figures['time_per_box_s']:.2f} s per box, "
           f"{figures['boxes_per_hour']:.0f} boxes per hour")
-    print(f"  physical bound      {bound['total_s']:.2f} s (palplan = {figures['ratio_to_bound']:.2f} x bound)")
+    print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
+          f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
+    controller = figures["report_controller"]
     print(f"  report's controller {controller['total_s']:.2f} s on the same poses "
-          f"(6th release at {controller['last_release_s']:.2f} s; palplan is "
+          f"(last release at {controller['last_release_s']:.2f} s; palplan is "
           f"{figures['speedup_vs_report_controller']:.2f} x faster)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="palplan-bench")
+    parser.add_argument("--cell", default="cell/default.toml")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--long-pallets", type=int, default=10, help="pallets of the long job (0: skip it)")
+    parser.add_argument("--out", default="out")
+    args = parser.parse_args(argv)
+    figures = {"cell": args.cell, "default": job_figures(args.cell, 1, args.repeat)}
+    print_job("default plan", figures["default"])
+    if args.long_pallets > 0:
+        figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat))
+        print_job("long job", figures["long_job"])
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
-    print(f"  wrote {args.out}/bench.json")
+    print(f"wrote {args.out}/bench.json")
     return 0
 
 
 if __name__ == "__main__":
     raise SystemExit(main())
-
-

@@ -54,28 +54,16 @@ def _file_command(sub, name: str, help_text: str, out_help: str, out_required: b
 
 def _plan(args: argparse.Namespace) -> int:
     from palplan.export.atomic import write_files_atomically
-    from palplan.export.csv_file import csv_bytes
-    from palplan.export.json_file import as_exported, json_bytes, trajectory_document
-    from palplan.export.mcap_file import mcap_bytes
+    from palplan.export.bundle import plan_files
     from palplan.pipeline import plan
-    from palplan.plot import plot_files
-    from palplan.replay.page import replay_html
 
     began = time.perf_counter()
     result = plan(args.cell, args.pallets)
     traj = result.trajectory
     summary = result.summary()
-    document = trajectory_document(traj, result.cell, result.robot, __version__, summary)
     started = time.perf_counter()
     target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
-    # replay and plots are made from the samples as exported, so they match what other tools read
-    exported = as_exported(traj)
-    files = {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document),
-             "trajectory.mcap": mcap_bytes(exported, result.cell, result.robot, result.tasks, summary)}
-    segments = [(s["kind"], s["start_s"], s["end_s"], s["box"]) for s in document["segments"]]
-    files |= plot_files(exported, result.robot, result.cell, segments)
-    files["replay.html"] = replay_html(exported, result.cell, result.robot, result.tasks, segments)
-    write_files_atomically(target, files)
+    write_files_atomically(target, plan_files(result, __version__))
     result.stage_seconds["export"] = time.perf_counter() - started
     print(f"palplan {__version__}: {result.cell.path} -> {target}/")
     print(f"  boxes placed     {summary['boxes_placed']}")

@@ -10,8 +10,8 @@ import numpy as np
 from palplan.cellfile.load import load_cell
 from palplan.cellfile.pattern import BoxTask, box_tasks
 from palplan.cellfile.schema import Cell
-from palplan.collision.check import SceneChecker
-from palplan.collision.world import CollisionWorld
+from palplan.collision.fast import FastChecker, FastWorld
+from palplan.collision.shapes import link_primitives
 from palplan.errors import PlanningError
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
@@ -53,7 +53,7 @@ class _Stopwatch:
         return result
 
 
-def _all_free(checker: SceneChecker):
+def _all_free(checker: FastChecker):
     def free(configurations: np.ndarray) -> bool:
         return all(checker.valid(q) for q in configurations)
     return free
@@ -69,9 +69,10 @@ def plan(cell_path: str, pallets: int = 1) -> PlanResult:
     subspace = level_subspace(cell, robot)
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding
-    world = watch.run("collision world", CollisionWorld, cell, robot, inflate)
+    world = watch.run("collision world", FastWorld, cell, robot, inflate, tasks)
     box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
-    radii = displacement_bounds(robot, world.link_prims, box_reach, cell.robot.tool_frame, inflate)
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
     timed: list[TimedMotion] = []
@@ -79,7 +80,7 @@ def plan(cell_path: str, pallets: int = 1) -> PlanResult:
         # a repeated path has the same time law
         timed.append(timed[m.reuses] if m.reuses is not None else
                      watch.run("timing", time_motion, robot, cell, subspace, m,
-                               _all_free(SceneChecker(world, m.scenes["transit"], tasks)), max_step))
+                               _all_free(world.checker(m.scenes["transit"])), max_step))
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)

@@ -44,3 +44,32 @@ def test_inflated_world_rejects_what_is_closer_than_the_margin(robot, cell):
 def test_home_is_free_of_self_collision_with_margin(robot, cell):
     world = CollisionWorld(cell, robot, cell.motion.clearance_min)
     assert SceneChecker(world, Scene(), box_tasks(cell)).valid(cell.robot.home)
+
+
+def test_planner_check_with_coal_agrees_with_python_fcl_distances(robot, cell):
+    """The planner checks with coal (pinocchio's geometry model, the margin as security margin);
+    the validator measures with python-fcl. Both must see the same cell."""
+    from palplan.cellfile.pattern import box_tasks
+    from palplan.collision.check import SceneChecker
+    from palplan.collision.fast import FastWorld
+    from palplan.collision.world import CollisionWorld, Scene
+
+    tasks = box_tasks(cell, 2)
+    margin = 0.018
+    fast = FastWorld(cell, robot, margin, tasks)
+    exact = CollisionWorld(cell, robot, 0.0)
+    scenes = [Scene((0, 1, 2), 3, None), Scene((6, 7), None, 8),  # a second pallet: its own box indices
+              Scene((0,), None, 1, frozenset({("held_box", "placed_box_1")})),
+              Scene((), 0, None, frozenset({("gripper", "conveyor_box")}))]
+    rng = np.random.default_rng(7)
+    for scene in scenes:
+        quick, measured = fast.checker(scene), SceneChecker(exact, scene, tasks)
+        seen = {True: 0, False: 0}
+        for _ in range(300):
+            q = rng.uniform(robot.lower, robot.upper)
+            distance = min(d for _, _, d in measured.clearances(q))
+            if abs(distance - margin) < 1e-6:
+                continue
+            assert quick.valid(q) == (distance > margin), (scene, q, distance)
+            seen[distance > margin] += 1
+        assert seen[True] > 20 and seen[False] > 20  # both answers were exercised

@@ -9,8 +9,8 @@ import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
-from palplan.collision.check import SceneChecker
-from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, CollisionWorld, Scene, box_in_tool_frame
+from palplan.collision.fast import FastWorld
+from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
 from palplan.ik.solve import solve_ik
@@ -93,7 +93,7 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
 
 
 def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
-                 states: list[RestState], world: CollisionWorld, max_step: float) -> list[MotionPath]:
+                 states: list[RestState], world: FastWorld, max_step: float) -> list[MotionPath]:
     """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
     transit (a polyline of vias) between their tops."""
     heights = line_heights(cell.motion.approach_length, cell.motion.approach_length,
@@ -135,7 +135,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
                                                            cell.ik, f"{label} approach", cell.path))
         top_start = retreat.points[-1] if retreat is not None else start.q
         top_end = approach.points[-1] if approach is not None else end.q
-        checker = SceneChecker(world, base, tasks)
+        checker = world.checker(base)
         transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
                                       max_step, cell.planner.seed + index, label,
                                       _lifted_vias(cell, robot, subspace, start, end, top_start, top_end))

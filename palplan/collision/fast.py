@@ -1,0 +1,143 @@
+"""The planner's collision check, in one C++ call per configuration: pinocchio's geometry model of
+the robot links, gripper, held box and cell, checked by coal (FCL's successor) with the clearance
+as its security margin (a pair collides when its exact distance is below the margin).
+
+The validator measures clearance with python-fcl (collision/world.py and check.py), so a plan is
+checked by a second, independent implementation of the same geometry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from palplan.cellfile.pattern import BoxTask, placed_box_name
+from palplan.cellfile.schema import Cell
+from palplan.collision.shapes import Primitive, link_primitives
+from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
+from palplan.robot.model import RobotModel
+
+_SLOT = "slot_{}"  # a placed box, by its slot on the pallet (every pallet fills the same slots)
+
+
+def _coal_shape(kind: str, size: np.ndarray) -> coal.CollisionGeometry:
+    if kind == "box":
+        return coal.Box(*size)
+    if kind == "cylinder":
+        return coal.Cylinder(float(size[0]), float(size[2]))
+    if kind == "sphere":
+        return coal.Sphere(float(size[0]))
+    raise ValueError(kind)
+
+
+@dataclass(frozen=True)
+class _Pair:
+    body: str  # robot body (link, gripper or held box)
+    other: str  # obstacle, slot, the conveyor box, or another robot body
+    kind: str  # "cell" | "self"
+
+
+class FastWorld:
+    """Every geometry and every pair that any scene may check; a scene switches pairs on and off."""
+
+    def __init__(self, cell: Cell, robot: RobotModel, margin: float, tasks: list[BoxTask]) -> None:
+        self.robot = robot
+        self.margin = margin
+        self.tasks = tasks
+        model = robot.model
+        self.geometry = pin.GeometryModel()
+        owner: list[str] = []  # body or obstacle name of each geometry object
+
+        def add(name: str, joint: int, frame: int, placement: pin.SE3, shape: coal.CollisionGeometry) -> None:
+            self.geometry.addGeometryObject(pin.GeometryObject(f"{name}#{len(owner)}", joint, frame, placement, shape))
+            owner.append(name)
+
+        moving: set[str] = set()
+        fixed: set[str] = set()
+        prims = {k: v for k, v in link_primitives(cell.robot.urdf_text, cell.robot.urdf_path).items() if v}
+        for link, link_prims in prims.items():
+            frame_id = model.getFrameId(link)
+            frame = model.frames[frame_id]
+            (fixed if frame.parentJoint == 0 else moving).add(link)
+            for prim in link_prims:
+                add(link, frame.parentJoint, frame_id, frame.placement * pin.SE3(prim.origin),
+                    _coal_shape(prim.kind, prim.size))
+        tool_id = model.getFrameId(cell.robot.tool_frame)
+        tool = model.frames[tool_id]
+        box = Primitive("box", cell.box.size.copy(), box_in_tool_frame(cell))
+        add(HELD_BOX, tool.parentJoint, tool_id, tool.placement * pin.SE3(box.origin), _coal_shape("box", box.size))
+        moving.add(HELD_BOX)
+        # the model's root is the robot base, which stands at base_translation in the world
+        def fixed_pose(world_pose: np.ndarray) -> pin.SE3:
+            return pin.SE3(world_pose[:3, :3], world_pose[:3, 3] - robot.base_translation)
+
+        for obstacle in cell.obstacles:
+            centre = np.eye(4)
+            centre[:3, 3] = obstacle.center
+            add(obstacle.name, 0, 0, fixed_pose(centre), _coal_shape(obstacle.shape, obstacle.size))
+        first_pallet = [t for t in tasks if t.pallet == 0]
+        for task in first_pallet:
+            add(_SLOT.format(task.slot), 0, 0, fixed_pose(task.place_pose), _coal_shape("box", cell.box.size))
+        if tasks:
+            add(CONVEYOR_BOX, 0, 0, fixed_pose(tasks[0].pick_pose), _coal_shape("box", cell.box.size))
+        environment = {o.name for o in cell.obstacles} | {_SLOT.format(t.slot) for t in first_pallet} | {CONVEYOR_BOX}
+        allowed = cell.robot.allowed_self_pairs
+        self.pairs: list[_Pair] = []
+        bodies = sorted(moving | fixed)
+        for i, a in enumerate(owner):
+            for j in range(i + 1, len(owner)):
+                b = owner[j]
+                if a in moving and b in environment:
+                    pair = _Pair(a, b, "cell")
+                elif b in moving and a in environment:
+                    pair = _Pair(b, a, "cell")
+                elif a in bodies and b in bodies and a != b and frozenset((a, b)) not in allowed:
+                    pair = _Pair(a, b, "self")
+                else:
+                    continue
+                self.geometry.addCollisionPair(pin.CollisionPair(i, j))
+                self.pairs.append(pair)
+
+    def checker(self, scene: Scene) -> FastChecker:
+        return FastChecker(self, scene)
+
+
+class FastChecker:
+    """Collision-free within the margin, in one scene; counts its calls."""
+
+    def __init__(self, world: FastWorld, scene: Scene) -> None:
+        self.world = world
+        self.scene = scene
+        self.data = world.robot.model.createData()
+        self.geometry_data = pin.GeometryData(world.geometry)
+        slots = {_SLOT.format(world.tasks[i].slot): placed_box_name(i) for i in scene.placed}
+        for k, pair in enumerate(world.pairs):
+            self.geometry_data.collisionRequests[k].security_margin = world.margin
+            if self._active(pair, scene, slots):
+                self.geometry_data.activateCollisionPair(k)
+            else:
+                self.geometry_data.deactivateCollisionPair(k)
+        self.calls = 0
+
+    @staticmethod
+    def _active(pair: _Pair, scene: Scene, slots: dict[str, str]) -> bool:
+        if HELD_BOX in (pair.body, pair.other) and scene.held is None:
+            return False
+        if pair.kind == "self":
+            return True
+        other = pair.other
+        if other.startswith("slot_"):
+            if other not in slots:
+                return False
+            other = slots[other]  # the placed box's own name, as allowed touches name it
+        elif other == CONVEYOR_BOX and scene.waiting is None:
+            return False
+        return (pair.body, other) not in scene.touching
+
+    def valid(self, q: np.ndarray) -> bool:
+        self.calls += 1
+        return not pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry,
+                                         self.geometry_data, np.asarray(q, dtype=float), True)
