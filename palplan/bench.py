@@ -76,9 +76,7 @@ def one_run(cell: str, pallets: int) -> dict:
     began = time.perf_counter()
     try:
         result = plan(cell, pallets)
-        exported = time.perf_counter()
         files = plan_files(result, __version__)
-        result.stage_seconds["export"] = time.perf_counter() - exported
     finally:
         for name, entry in counters.items():
             entry[0].valid = originals[name]
@@ -122,7 +120,8 @@ def print_job(name: str, figures: dict) -> None:
     wall = figures["wall_s"]
     print(f"{name}: {figures['pallets']} pallet(s), {figures['boxes']} boxes, {figures['motions']} motions "
           f"({figures['motions_reused']} reused), {figures['repetitions']} runs")
-    print(f"  wall time, export included  median {wall['median']:.2f} s (min {wall['min']:.2f}, max {wall['max']:.2f})")
+    print(f"  wall time, export and plots included  median {wall['median']:.2f} s "
+          f"(min {wall['min']:.2f}, max {wall['max']:.2f})")
     for stage, seconds in figures["stage_wall_s_median"].items():
         print(f"    {stage:18} {seconds:8.3f} s")
     print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s")

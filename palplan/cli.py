@@ -61,10 +61,11 @@ def _plan(args: argparse.Namespace) -> int:
     result = plan(args.cell, args.pallets)
     traj = result.trajectory
     summary = result.summary()
-    started = time.perf_counter()
     target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
-    write_files_atomically(target, plan_files(result, __version__))
-    result.stage_seconds["export"] = time.perf_counter() - started
+    files = plan_files(result, __version__)
+    started = time.perf_counter()
+    write_files_atomically(target, files)
+    result.stage_seconds["writing"] = time.perf_counter() - started
     print(f"palplan {__version__}: {result.cell.path} -> {target}/")
     print(f"  boxes placed     {summary['boxes_placed']}")
     print(f"  total duration   {summary['duration_s']:.3f} s ({len(traj.times)} samples every "

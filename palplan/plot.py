@@ -31,8 +31,11 @@ def _png(figure) -> bytes:
 
 
 def _events(ax, traj: Trajectory) -> None:
-    for event in traj.events:
-        ax.axvline(event.time, color="#3cb371" if event.kind == "grasp" else "#d9534f", lw=0.6, alpha=0.6)
+    # one collection per kind: hundreds of separate lines make a long job's figures slow to draw
+    for kind, color in (("grasp", "#3cb371"), ("release", "#d9534f")):
+        times = [e.time for e in traj.events if e.kind == kind]
+        if times:
+            ax.vlines(times, 0.0, 1.0, transform=ax.get_xaxis_transform(), color=color, lw=0.6, alpha=0.6)
 
 
 def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times: np.ndarray, lower: np.ndarray,
@@ -52,7 +55,7 @@ def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     figure.suptitle(f"{title} (dashed: limits; green/red lines: grasps/releases)")
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.3, wspace=0.15)
     return _png(figure)
 
 
@@ -80,7 +83,7 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
     figure.suptitle("The box (tool tip) while carried")
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.9, hspace=0.3)
     return _png(figure)
 
 
@@ -98,12 +101,12 @@ def _timeline_figure(traj: Trajectory, segments: list[tuple]) -> bytes:
     for event in traj.events:
         bottom.annotate(f"{event.kind[0].upper()}{event.box + 1}", (event.time, event.box + 1.15), fontsize=7,
                         ha="center")
-        bottom.axvline(event.time, color="#3cb371" if event.kind == "grasp" else "#d9534f", lw=0.6, alpha=0.6)
+    _events(bottom, traj)
     bottom.set_ylabel("box held\n(0 = none)")
     bottom.set_ylim(-0.3, float(max(traj.box.max(), 0)) + 1.8)
     bottom.set_xlabel("t (s)")
     bottom.grid(alpha=0.3)
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.14, top=0.82, hspace=0.1)
     return _png(figure)
 
 

@@ -13,6 +13,8 @@ from palplan.ik.task import control_step
 from palplan.robot.kinematics import tool_pose, tool_pose_and_jacobian
 from palplan.robot.model import RobotModel
 
+_STALL_ITERATIONS = 40  # a converging run gains 1 % far more often (about 1 cm per step while saturated)
+
 
 @dataclass(frozen=True)
 class IKResult:
@@ -34,13 +36,19 @@ def iterate_to_pose(robot: RobotModel, target: np.ndarray, seed: np.ndarray, set
     q = np.clip(np.asarray(seed, dtype=float), lower, upper)
     iterations = 0
     converged = False
+    best, best_at = math.inf, 0
     while iterations < settings.max_iterations:
         iterations += 1
         pose, jacobian = tool_pose_and_jacobian(robot, q)
         u, residual = control_step(pose, target, jacobian, settings.gain, settings.tolerance, settings.damping)
-        if np.max(np.abs(residual)) < settings.converged_residual:
+        worst = float(np.max(np.abs(residual)))
+        if worst < settings.converged_residual:
             converged = True
             break
+        if worst < 0.99 * best:
+            best, best_at = worst, iterations
+        elif iterations - best_at >= _STALL_ITERATIONS:
+            break  # no progress for a while: stuck at a joint limit or circling, not converging
         q = np.clip(q + settings.step * u, lower, upper)
     pose = tool_pose(robot, q)
     position_error = float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))

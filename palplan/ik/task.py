@@ -23,11 +23,16 @@ def task_residual(pose: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 
 def task_jacobian(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
+    """Rows x_d^T S(x_e) J_w for the orientation: x_d . (x_e x w) = (x_d x x_e) . w, all three at once."""
     j_r = np.empty((6, jacobian.shape[1]))
     j_r[:3] = jacobian[:3]
-    angular = jacobian[3:]
-    for k in range(3):
-        j_r[3 + k] = target[:3, k] @ skew(pose[:3, k]) @ angular
+    d, e = target[:3, :3], pose[:3, :3]
+    # row k is x_d,k x x_e,k, written out: np.cross costs 40 us per call here
+    crossed = np.empty((3, 3))
+    crossed[:, 0] = d[1] * e[2] - d[2] * e[1]
+    crossed[:, 1] = d[2] * e[0] - d[0] * e[2]
+    crossed[:, 2] = d[0] * e[1] - d[1] * e[0]
+    j_r[3:] = crossed @ jacobian[3:]
     return j_r
 
 
@@ -51,5 +56,7 @@ def control_step(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray, gai
     # stalls the iteration short of the pose (the report's ~0.8 deg). Scaling the damping with
     # the residual keeps the report's behaviour far away and lets it converge near the pose.
     scale = min(1.0, float(np.max(np.abs(residual))) / tolerance)
-    u = damped_pinv(j_r, damping * scale) @ control_function(residual, gain, tolerance)
+    f = control_function(residual, gain, tolerance)
+    # J^T (J J^T + lambda I)^-1 f, solved rather than inverted
+    u = j_r.T @ np.linalg.solve(j_r @ j_r.T + (damping * scale) * np.eye(len(f)), f)
     return u, residual

@@ -27,6 +27,7 @@ POSE_TOLERANCE_M = 0.001
 REST_TOLERANCE_RAD_S = 1e-6
 LINE_TOLERANCE_M = 0.0005
 CLEARANCE_STEP_M = 0.004
+COARSE_REACH_M = 0.016  # what one state free with this much more margin proves around it
 
 
 @dataclass(frozen=True)
@@ -207,11 +208,14 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     joint steps, between samples too), against geometry inflated by margin + step/2: a state that
     passes proves the margin up to its neighbours. A state that does not is measured exactly, and
     where it is closer than margin + step/2 its neighbourhood is measured at a finer step.
+    Where there is room, a first pass needs fewer states: one state free at margin +
+    COARSE_REACH_M proves all states within COARSE_REACH_M of robot motion of it.
     Allowed touches are excluded.
     """
     margin = cell.motion.clearance_min
     step = CLEARANCE_STEP_M
     boolean_world = CollisionWorld(cell, robot, margin + step / 2.0)
+    coarse_world = CollisionWorld(cell, robot, margin + COARSE_REACH_M)
     exact_world = CollisionWorld(cell, robot, 0.0)
     radii = displacement_bounds(robot, boolean_world.link_prims, float(np.linalg.norm(cell.box.size) / 2.0)
                                 + float(cell.box.size[2] / 2.0), cell.robot.tool_frame, 0.0)
@@ -227,11 +231,14 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     for seg in traj.segments:
         k0 = int(round(seg.start / traj.period))
         k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+        coarse = SceneChecker(coarse_world, seg.scene, tasks)
         quick = SceneChecker(boolean_world, seg.scene, tasks)
         exact = SceneChecker(exact_world, seg.scene, tasks)
-        # the states to check: samples, thinned or subdivided so that neighbours are <= step apart
+        # the states to check: samples, thinned or subdivided so that neighbours are <= step apart;
+        # `travel` is the bound on robot motion from the segment's first state
         states: list[tuple[float, np.ndarray]] = [(traj.times[k0], traj.positions[k0])]
-        moved = 0.0
+        travel = [0.0]
+        moved, total = 0.0, 0.0
         for k in range(k0 + 1, k1 + 1):
             move = float(radii @ np.abs(traj.positions[k] - traj.positions[k - 1]))
             if move > step:
@@ -239,16 +246,40 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
                 for f in np.arange(1, parts + 1) / parts:
                     states.append((traj.times[k - 1] + (traj.times[k] - traj.times[k - 1]) * f,
                                    traj.positions[k - 1] + (traj.positions[k] - traj.positions[k - 1]) * f))
+                    travel.append(total + move * f)
                 moved = 0.0
             elif moved + move > step or k == k1:
                 states.append((traj.times[k], traj.positions[k]))
+                travel.append(total + move)
                 moved = 0.0
             else:
                 moved += move
+            total += move
+        # first pass: a state free at margin + COARSE_REACH_M proves every state within that much
+        # robot motion of it; only the rest are checked one by one
+        along = np.array(travel)
+        proven = np.zeros(len(states), dtype=bool)
+        index = 0
+        while index < len(states):
+            if proven[index]:
+                index += 1
+                continue
+            # the farthest state whose reach still covers this one
+            anchor = int(np.searchsorted(along, along[index] + COARSE_REACH_M, side="right")) - 1
+            t, q = states[anchor]
+            if coarse.valid(q):
+                proven |= np.abs(along - along[anchor]) <= COARSE_REACH_M
+                if anchor % 25 == 0:
+                    measure(exact, t, q)  # for the figure reported, not for the verdict
+                index += 1
+            else:
+                index = anchor + 1  # these are checked one by one below
         for index, (t, q) in enumerate(states):
+            if proven[index]:
+                continue
             if quick.valid(q):
                 if index % 25 == 0:
-                    measure(exact, t, q)  # for the figure reported, not for the verdict
+                    measure(exact, t, q)
                 continue
             if measure(exact, t, q) < margin + step / 2.0:
                 # prove (or refute) the margin between this state and its neighbours
