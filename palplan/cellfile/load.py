@@ -91,6 +91,13 @@ class _Reader:
                          for i, v in enumerate(value)], dtype=float)
 
 
+def _fractions(reader: _Reader, field: str) -> tuple[float, ...]:
+    value = reader._lookup(field)
+    if not isinstance(value, list) or not value:
+        raise reader.fail(field, f"must be a non-empty list of numbers in (0, 1], got {value!r}")
+    return tuple(_check_number(reader, f"{field}[{i}]", v, True, None, 1.0) for i, v in enumerate(value))
+
+
 def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
     value = reader._lookup(field)
     if not isinstance(value, list):
@@ -147,7 +154,9 @@ def load_cell(path: str | Path) -> Cell:
     ik = _ik(reader)
     planner = _planner(reader)
     timing = TimingSettings(limit_scale=reader.number("timing.limit_scale", positive=True, max_value=1.0),
-                            max_attempts=reader.integer("timing.max_attempts", min_value=1))
+                            max_attempts=reader.integer("timing.max_attempts", min_value=1),
+                            line_top_fractions=_fractions(reader, "timing.line_top_fractions"),
+                            via_fractions=_fractions(reader, "timing.via_fractions"))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",

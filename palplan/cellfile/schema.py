@@ -94,6 +94,8 @@ class PlannerSettings:
 class TimingSettings:
     limit_scale: float
     max_attempts: int
+    line_top_fractions: tuple[float, ...]  # of the highest speed at a vertical line's top, tried
+    via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
 
 
 @dataclass(frozen=True)

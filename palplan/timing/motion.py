@@ -27,8 +27,6 @@ from palplan.timing.line import LineBounds, LineLaw, line_bounds, line_law, line
 from palplan.types import MotionPath, VerticalLine
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
-# (fraction of the top speed at the line tops, fraction of the corner speed at the vias)
-CANDIDATES = ((1.0, 1.0), (0.6, 0.6), (0.3, 0.3), (0.3, 0.0), (0.0, 0.0))
 _MARGIN = 0.98  # aim a little under a limit when stretching a piece
 
 
@@ -41,7 +39,7 @@ class TimedMotion:
     accelerations: np.ndarray
     spans: tuple[tuple[str, float, float], ...]  # (retreat | transit | approach, start s, end s)
     duration: float  # exact end of the motion (s); the last sample is at or after it
-    candidate: tuple[float, float]
+    candidate: tuple[str, float, float]  # transit (planned | direct), line-top and via speed fractions
     attempts: int
     peak_ratios: dict[str, float]
 
@@ -70,28 +68,35 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     """Time one motion rest to rest, every limit met by the samples and the transit collision-free
     (transit_free checks (K, 6) configurations no further than max_step apart in the sub-space).
 
-    Every candidate is timed, then checked quickest first. The last one stops at every via: it
-    lies on the planned polyline, which the planner has checked, and needs no check of its own.
+    The plain law comes first: it stops at every via, so it lies on the planned polyline, which
+    the planner has checked, and it needs no check of its own. Every other candidate (line-top
+    speed, via speed; through the planned vias, or straight from line top to line top, where the
+    line tops' speeds bend the path away from the straight segment) is kept when it is quicker
+    and its transit is collision-free.
     """
-    velocity = robot.velocity_limit[list(FREE_JOINTS)]
-    timed: list[tuple[TimedMotion, JoinedTransit]] = []
-    problems: list[str] = []
-    for candidate in CANDIDATES[:-1]:
-        try:
-            timed.append(_fit_limits(robot, cell, subspace, motion, candidate))
-        except RetimingError as exc:
-            problems.append(str(exc))
-    plain, plain_transit = _fit_limits(robot, cell, subspace, motion, CANDIDATES[-1])
-    deviation = _polyline_deviation(plain_transit, motion.transit)
+    acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
+    planned = motion.transit
+    best, plain_transit = _fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0))
+    deviation = _polyline_deviation(plain_transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
                             f"polyline by {deviation:.2e} rad")
-    for option, transit in sorted(timed, key=lambda pair: pair[0].duration):
-        if option.duration >= plain.duration:
-            break
-        if transit_free(_dense_transit(subspace, transit, velocity, max_step)):
-            return option
-    return plain
+    options = [("planned", planned, top, via) for top in cell.timing.line_top_fractions
+               for via in cell.timing.via_fractions]
+    if len(planned) > 2:
+        options += [("direct", planned[[0, -1]], top, 0.0) for top in cell.timing.line_top_fractions]
+    for name, vias, top, via in options:
+        try:
+            fitted = _fit_limits(robot, cell, subspace, motion, vias, (name, top, via), give_up_after=best.duration)
+        except RetimingError:
+            continue  # this candidate cannot be timed; the plain law can
+        if fitted is None:
+            continue
+        timed, _ = fitted
+        if timed.duration < best.duration and transit_free(
+                _dense_transit(subspace, timed, cell.motion.sample_period, max_step, acceleration)):
+            best = timed
+    return best
 
 
 def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
@@ -113,8 +118,11 @@ class _Pieces:
     approach: LineBounds | None
 
 
-def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
-                candidate: tuple[float, float]) -> tuple[TimedMotion, JoinedTransit]:
+def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
+                candidate: tuple[str, float, float],
+                give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
+    """The candidate's law with every sampled peak within its limit, or None once it is no quicker
+    than give_up_after (slowing pieces down only makes it longer)."""
     holding = motion.held is not None
     scale = cell.timing.limit_scale
     free = list(FREE_JOINTS)
@@ -129,10 +137,9 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
             shapes[name] = (shape, line_bounds(shape, line.length, robot.velocity_limit * scale,
                                                robot.acceleration_limit * scale, robot.jerk_limit * scale,
                                                box_acc, box_jerk))
-    vias = motion.transit
     bounds = _Pieces(shapes["retreat"][1] if "retreat" in shapes else None, [joint] * (len(vias) - 1),
                      shapes["approach"][1] if "approach" in shapes else None)
-    top_fraction, via_fraction = candidate
+    _, top_fraction, via_fraction = candidate
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
@@ -148,6 +155,8 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         end = _top_state(subspace, lines.get("approach"), motion.end.q)
         velocities = via_velocities(vias, joint, via_fraction)
         transit = join_vias(start, end, vias, velocities, bounds.transit, motion.label)
+        if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
+            return None
         times, q, qd, qdd, piece_index, spans = _sample(subspace, lines, transit, h)
         ratios = peak_ratios(robot, cell, q, holding)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
@@ -259,18 +268,17 @@ def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, 
     return _Pieces(lowered(bounds.retreat, factors[0]), transit, lowered(bounds.approach, factors[-1]))
 
 
-def _dense_transit(subspace: LevelSubspace, transit: JoinedTransit, velocity: np.ndarray,
-                   max_step: float) -> np.ndarray:
-    """Configurations along the transit, no more than max_step of path (reduced 2-norm) apart."""
-    # on this grid no step is longer than max_step: every joint is within its speed bound
-    dt = max_step / float(np.linalg.norm(velocity))
-    fine = np.linspace(0.0, transit.duration, max(2, int(math.ceil(transit.duration / dt)) + 1))
-    x, _, _ = transit.states(fine)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
-    keep = [0]
-    for i in range(1, len(x)):
-        if arc[i] - arc[keep[-1]] > max_step:
-            keep.append(i - 1)
-    if keep[-1] != len(x) - 1:
-        keep.append(len(x) - 1)
-    return subspace.full_many(x[keep])
+def _dense_transit(subspace: LevelSubspace, timed: TimedMotion, period: float, max_step: float,
+                   acceleration: np.ndarray) -> np.ndarray:
+    """Configurations along the transit, no more than max_step of path (reduced 2-norm) apart: its
+    samples, with straight subdivisions where they are further apart. The path leaves the chord
+    between two samples by at most |a| h^2 / 8, so the step is shortened by twice that."""
+    _, t0, t1 = next(span for span in timed.spans if span[0] == "transit")
+    first, last = int(math.floor(t0 / period)), min(len(timed.positions) - 1, int(math.ceil(t1 / period)))
+    x = subspace.reduced_many(timed.positions[first:last + 1])
+    step = max_step - 2.0 * float(np.linalg.norm(acceleration)) * period**2 / 8.0
+    out = [x[:1]]
+    for a, b in zip(x[:-1], x[1:]):
+        n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return subspace.full_many(np.vstack(out))
