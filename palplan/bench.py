@@ -19,6 +19,7 @@ from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
 from palplan.export.atomic import write_files_atomically
 from palplan.export.bundle import plan_files
+from palplan.path_bound import path_bound
 from palplan.pipeline import PlanResult, plan
 
 
@@ -99,6 +100,7 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
     duration = result.trajectory.duration
     boxes = result.summary()["boxes_placed"]
     bound = physical_bound(result)
+    along = path_bound(result.robot, result.cell, result.trajectory)
     controller = report_controller(result)
     return {
         "pallets": pallets, "boxes": boxes, "repetitions": repeat,
@@ -110,6 +112,7 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
         "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
         "physical_bound_s": bound["total_s"], "ratio_to_bound": duration / bound["total_s"],
+        "topp_ra_on_the_same_paths_s": along["total_s"], "ratio_to_topp_ra": duration / along["total_s"],
         "report_controller": controller,
         "speedup_vs_report_controller": controller["total_s"] / duration,
         "bound_per_motion_s": bound["motions_s"],
@@ -132,6 +135,8 @@ def print_job(name: str, figures: dict) -> None:
           f"{figures['boxes_per_hour']:.0f} boxes per hour")
     print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
           f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
+    print(f"  TOPP-RA on the same paths {figures['topp_ra_on_the_same_paths_s']:.2f} s "
+          f"(second order, no jerk limit; palplan = {figures['ratio_to_topp_ra']:.2f} x)")
     controller = figures["report_controller"]
     print(f"  report's controller {controller['total_s']:.2f} s on the same poses "
           f"(last release at {controller['last_release_s']:.2f} s; palplan is "
