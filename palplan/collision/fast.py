@@ -21,6 +21,7 @@ from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_f
 from palplan.robot.model import RobotModel
 
 _SLOT = "slot_{}"  # a placed box, by its slot on the pallet (every pallet fills the same slots)
+COARSE_STEPS = 2  # a state free with this many check steps more margin proves as many neighbours each side
 
 
 def _coal_shape(kind: str, size: np.ndarray) -> coal.CollisionGeometry:
@@ -101,21 +102,21 @@ class FastWorld:
                 self.geometry.addCollisionPair(pin.CollisionPair(i, j))
                 self.pairs.append(pair)
 
-    def checker(self, scene: Scene) -> FastChecker:
-        return FastChecker(self, scene)
+    def checker(self, scene: Scene, extra_margin: float = 0.0) -> FastChecker:
+        return FastChecker(self, scene, extra_margin)
 
 
 class FastChecker:
     """Collision-free within the margin, in one scene; counts its calls."""
 
-    def __init__(self, world: FastWorld, scene: Scene) -> None:
+    def __init__(self, world: FastWorld, scene: Scene, extra_margin: float = 0.0) -> None:
         self.world = world
         self.scene = scene
         self.data = world.robot.model.createData()
         self.geometry_data = pin.GeometryData(world.geometry)
         slots = {_SLOT.format(world.tasks[i].slot): placed_box_name(i) for i in scene.placed}
         for k, pair in enumerate(world.pairs):
-            self.geometry_data.collisionRequests[k].security_margin = world.margin
+            self.geometry_data.collisionRequests[k].security_margin = world.margin + extra_margin
             if self._active(pair, scene, slots):
                 self.geometry_data.activateCollisionPair(k)
             else:
@@ -141,3 +142,27 @@ class FastChecker:
         self.calls += 1
         return not pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry,
                                          self.geometry_data, np.asarray(q, dtype=float), True)
+
+
+def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reach: int) -> bool:
+    """Whether every state is free for `fine`, where neighbours are close enough that `fine`'s
+    margin covers the motion between them. A state free for `coarse` (a margin larger by at
+    least `reach` such motions) proves its `reach` neighbours on either side without a check of
+    their own, so roomy stretches cost about one check in 2 reach + 1."""
+    count = len(states)
+    proven = np.zeros(count, dtype=bool)
+    index = 0
+    while index < count:
+        if proven[index]:
+            index += 1
+            continue
+        anchor = min(index + reach, count - 1)
+        if reach > 0 and coarse.valid(states[anchor]):
+            proven[max(0, anchor - reach):anchor + reach + 1] = True
+            continue
+        for k in range(index, anchor + 1):
+            if not proven[k] and not fine.valid(states[k]):
+                return False
+        proven[index:anchor + 1] = True
+        index = anchor + 1
+    return True

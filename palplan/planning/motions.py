@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
-from palplan.collision.fast import FastWorld
+from palplan.collision.fast import COARSE_STEPS, FastWorld, states_free
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
@@ -136,10 +137,12 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         top_start = retreat.points[-1] if retreat is not None else start.q
         top_end = approach.points[-1] if approach is not None else end.q
         checker = world.checker(base)
+        coarse = world.checker(base, extra_margin=COARSE_STEPS * cell.planner.check_step)
         transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
                                       max_step, cell.planner.seed + index, label,
-                                      _lifted_vias(cell, robot, subspace, start, end, top_start, top_end))
-        stats["checks"] = checker.calls
+                                      _lifted_vias(cell, robot, subspace, start, end, top_start, top_end),
+                                      partial(states_free, fine=checker, coarse=coarse, reach=COARSE_STEPS))
+        stats["checks"] = checker.calls + coarse.calls
         motions.append(MotionPath(label=label, start=start, end=end, held=held, retreat=retreat,
                                   transit=transit, approach=approach, scenes=scenes, plan_stats=stats))
         if end.kind == "release":

@@ -43,12 +43,14 @@ def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, m
 def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
                  is_valid_full: Callable[[np.ndarray], bool], settings: PlannerSettings,
                  max_step: float, seed: int, label: str,
-                 preferred: list[np.ndarray] = ()) -> tuple[np.ndarray, dict]:
+                 preferred: list[np.ndarray] = (),
+                 states_free: Callable[[np.ndarray], bool] | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
     the straight line if it is free, else the first free polyline of `preferred` (6-D vias
     between start and goal), else OMPL's.
 
-    max_step: the reduced-space step (rad, 2-norm) between checked states.
+    max_step: the reduced-space step (rad, 2-norm) between checked states. states_free, if given,
+    checks a whole row of such states (6-D) at once, for the polylines; OMPL checks one by one.
     """
     lower = robot.lower[list(FREE_JOINTS)]
     upper = robot.upper[list(FREE_JOINTS)]
@@ -60,6 +62,13 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
             return False
         return bool(is_valid_full(q))
 
+    def free_polyline(points: np.ndarray) -> bool:
+        if states_free is None:
+            return polyline_valid(valid_reduced, points, max_step)
+        states = subspace.full_many(np.vstack([points[:1]] + [segment_states(a, b, max_step)[1:]
+                                                                for a, b in zip(points[:-1], points[1:])]))
+        return bool(np.all((states[:, 4] >= a5_low) & (states[:, 4] <= a5_high)) and states_free(states))
+
     x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
     for name, x in (("start", x_start), ("goal", x_goal)):
         if not valid_reduced(x):
@@ -68,17 +77,17 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     began = time.perf_counter()
     # the straight line is the shortest transit: take it when it is free
     direct = np.array([x_start, x_goal])
-    if polyline_valid(valid_reduced, direct, max_step):
+    if free_polyline(direct):
         stats["time_s"] = time.perf_counter() - began
         return direct, stats
     for number, vias in enumerate(preferred, start=1):
         polyline = np.vstack([x_start, subspace.reduced_many(vias), x_goal])
-        if polyline_valid(valid_reduced, polyline, max_step):
+        if free_polyline(polyline):
             stats["planner"] = f"preferred {number}"
             stats["time_s"] = time.perf_counter() - began
             return polyline, stats
     path = _ompl_solve(lower, upper, x_start, x_goal, valid_reduced, settings, max_step, seed, label, stats)
-    if not polyline_valid(valid_reduced, path, max_step):
+    if not free_polyline(path):
         raise PlanningError(f"{label}: the simplified OMPL path failed the re-check")
     stats["time_s"] = time.perf_counter() - began
     return path, stats

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
@@ -76,7 +77,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     """
     acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
     planned = motion.transit
-    best, plain_transit = _fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0))
+    setup = _setup(robot, cell, motion)
+    best, plain_transit = _fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0), setup)
     deviation = _polyline_deviation(plain_transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
@@ -87,7 +89,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         options += [("direct", planned[[0, -1]], top, 0.0) for top in cell.timing.line_top_fractions]
     for name, vias, top, via in options:
         try:
-            fitted = _fit_limits(robot, cell, subspace, motion, vias, (name, top, via), give_up_after=best.duration)
+            fitted = _fit_limits(robot, cell, subspace, motion, vias, (name, top, via), setup,
+                                 give_up_after=best.duration)
         except RetimingError:
             continue  # this candidate cannot be timed; the plain law can
         if fitted is None:
@@ -118,11 +121,16 @@ class _Pieces:
     approach: LineBounds | None
 
 
-def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                candidate: tuple[str, float, float],
-                give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
-    """The candidate's law with every sampled peak within its limit, or None once it is no quicker
-    than give_up_after (slowing pieces down only makes it longer)."""
+@dataclass(frozen=True)
+class _Setup:
+    """What every candidate of one motion shares: the lines' shapes and the starting bounds."""
+
+    shapes: dict[str, CubicSpline]
+    lines: dict[str, LineBounds]
+    joint: JointBounds
+
+
+def _setup(robot: RobotModel, cell: Cell, motion: MotionPath) -> _Setup:
     holding = motion.held is not None
     scale = cell.timing.limit_scale
     free = list(FREE_JOINTS)
@@ -130,15 +138,24 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                         robot.jerk_limit[free] * scale)
     box_acc = cell.motion.box_acceleration_max * scale if holding else None
     box_jerk = cell.motion.box_jerk_max * scale if holding else None
-    shapes = {}
+    shapes, lines = {}, {}
     for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
         if line is not None:
-            shape = line_shape(line.heights, line.points)
-            shapes[name] = (shape, line_bounds(shape, line.length, robot.velocity_limit * scale,
-                                               robot.acceleration_limit * scale, robot.jerk_limit * scale,
-                                               box_acc, box_jerk))
-    bounds = _Pieces(shapes["retreat"][1] if "retreat" in shapes else None, [joint] * (len(vias) - 1),
-                     shapes["approach"][1] if "approach" in shapes else None)
+            shapes[name] = line_shape(line.heights, line.points)
+            lines[name] = line_bounds(shapes[name], line.length, robot.velocity_limit * scale,
+                                      robot.acceleration_limit * scale, robot.jerk_limit * scale, box_acc, box_jerk)
+    return _Setup(shapes, lines, joint)
+
+
+def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
+                candidate: tuple[str, float, float], setup: _Setup,
+                give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
+    """The candidate's law with every sampled peak within its limit, or None once it is no quicker
+    than give_up_after (slowing pieces down only makes it longer)."""
+    holding = motion.held is not None
+    joint = setup.joint
+    shapes = {name: (setup.shapes[name], setup.lines[name]) for name in setup.shapes}
+    bounds = _Pieces(setup.lines.get("retreat"), [joint] * (len(vias) - 1), setup.lines.get("approach"))
     _, top_fraction, via_fraction = candidate
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
@@ -277,8 +294,8 @@ def _dense_transit(subspace: LevelSubspace, timed: TimedMotion, period: float, m
     first, last = int(math.floor(t0 / period)), min(len(timed.positions) - 1, int(math.ceil(t1 / period)))
     x = subspace.reduced_many(timed.positions[first:last + 1])
     step = max_step - 2.0 * float(np.linalg.norm(acceleration)) * period**2 / 8.0
-    out = [x[:1]]
-    for a, b in zip(x[:-1], x[1:]):
-        n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / step)))
-        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
-    return subspace.full_many(np.vstack(out))
+    parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(x, axis=0), axis=1) / step).astype(int))
+    interval = np.repeat(np.arange(len(parts)), parts)  # which interval each new point lies in
+    fraction = (np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts) + 1) / parts[interval]
+    points = x[interval] + (x[interval + 1] - x[interval]) * fraction[:, None]
+    return subspace.full_many(np.vstack([x[:1], points]))
