@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from palplan.cellfile.pattern import box_tasks
 from palplan.collision.check import SceneChecker
@@ -73,3 +75,30 @@ def test_planner_check_with_coal_agrees_with_python_fcl_distances(robot, cell):
             assert quick.valid(q) == (distance > margin), (scene, q, distance)
             seen[distance > margin] += 1
         assert seen[True] > 20 and seen[False] > 20  # both answers were exercised
+
+
+class _Distance:
+    """A checker over 1-D states: free when farther than `margin` from every obstacle point."""
+
+    def __init__(self, obstacles, margin):
+        self.obstacles, self.margin, self.calls = np.asarray(obstacles), margin, 0
+
+    def valid(self, x):
+        self.calls += 1
+        return bool(np.all(np.abs(self.obstacles - x[0]) > self.margin))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1.0, 11.0), max_size=4), st.integers(0, 4), st.integers(2, 400))
+def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, reach, count):
+    from palplan.collision.fast import states_free
+
+    step = 10.0 / count  # neighbours are one step of motion apart
+    states = (np.arange(count + 1) * step)[:, None]
+    fine = _Distance(obstacles, 0.3)
+    coarse = _Distance(obstacles, 0.3 + reach * step)
+    every = all(fine.valid(s) for s in states)
+    fine.calls = 0
+    assert states_free(states, fine, coarse, reach) == every
+    if every and not obstacles:
+        assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
