@@ -93,10 +93,12 @@ def test_same_cell_and_seed_give_identical_files(plan_dir, tmp_path):
         assert (tmp_path / "default" / name).read_bytes() == (plan_dir / name).read_bytes()
 
 
-def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell):
+def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tmp_path):
     from palplan.cellfile.pattern import box_tasks
+    from palplan.export.csv_file import csv_bytes
     from palplan.pipeline import plan
     from palplan.validate.derive import box_states
+    from palplan.validate.run import validate_file
 
     result = plan(cell.path, pallets=2)
     assert all(c.ok for c in result.checks), [c.line() for c in result.checks if not c.ok]
@@ -118,3 +120,10 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell):
     assert np.allclose(tasks[6].place_pose, tasks[0].place_pose)
     before_7 = [s for s, b in zip(states, result.trajectory.box) if b == -1 and s.waiting == 6]
     assert before_7 and len(before_7[0].placed) == 6  # still the full pallet while it retreats
+    # the file on its own: the validator reads two pallets from the box column
+    csv = tmp_path / "two.csv"
+    csv.write_bytes(csv_bytes(result.trajectory))
+    report = validate_file(str(csv), cell.path)
+    assert all(c.ok for c in report.checks), [c.line() for c in report.checks if not c.ok]
+    sequence = next(c for c in report.checks if c.name == "task: sequence")
+    assert "12 boxes" in sequence.line()
