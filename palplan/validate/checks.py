@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from palplan.cellfile.pattern import BoxTask
+from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
-from palplan.collision.world import CollisionWorld
+from palplan.collision.world import CollisionWorld, Scene
 from palplan.geometry import rotation_angle, tilt_angle
 from palplan.planning.subspace import displacement_bounds
 from palplan.robot.kinematics import tool_pose
@@ -228,9 +228,16 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
             worst = (distance, f"t={t:.3f} s, {body} - {other}")
         return distance
 
+    seen: set[tuple] = set()
     for seg in traj.segments:
         k0 = int(round(seg.start / traj.period))
         k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+        # the same samples among the same geometry (the next pallet's boxes stand where this
+        # pallet's did) have the same distances: measured once
+        key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
+        if key in seen:
+            continue
+        seen.add(key)
         coarse = SceneChecker(coarse_world, seg.scene, tasks)
         quick = SceneChecker(boolean_world, seg.scene, tasks)
         exact = SceneChecker(exact_world, seg.scene, tasks)
@@ -292,6 +299,14 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     return CheckResult("clearance", value >= margin - 1e-9, value, margin, "m", worst[1],
                        f"checked states at most {step * 1000:.0f} mm of robot motion apart; "
                        "allowed touches excluded")
+
+
+def _geometry_key(scene: Scene, tasks: list[BoxTask]) -> tuple:
+    """The scene as geometry: placed boxes by slot, allowed touches with placed boxes by slot."""
+    slot_of = {placed_box_name(i): f"slot {tasks[i].slot}" for i in scene.placed if 0 <= i < len(tasks)}
+    touching = frozenset((a, slot_of.get(b, b)) for a, b in scene.touching)
+    return (tuple(sorted(tasks[i].slot for i in scene.placed if 0 <= i < len(tasks))),
+            scene.waiting is None, scene.held is None, touching)
 
 
 def all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
