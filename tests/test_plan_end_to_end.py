@@ -127,3 +127,13 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tm
     assert all(c.ok for c in report.checks), [c.line() for c in report.checks if not c.ok]
     sequence = next(c for c in report.checks if c.name == "task: sequence")
     assert "12 boxes" in sequence.line()
+    # a dip into the stack on the second pallet only is caught there, though pallet 1 repeats it clean
+    header = csv.read_text().splitlines()[0]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    release = next(e for e in result.trajectory.events if e.kind == "release" and e.box == 8)
+    k = int(round(release.time / result.trajectory.period))
+    data[k + 5:k + 45, 2] += 0.08 * np.sin(np.linspace(0.0, np.pi, 40)) ** 2  # A2 forward: the tool dips
+    dipped = tmp_path / "dipped.csv"
+    np.savetxt(dipped, data, delimiter=",", header=header, comments="", fmt="%.12g")
+    clearance = next(c for c in validate_file(str(dipped), cell.path).checks if c.name == "clearance")
+    assert not clearance.ok and float(clearance.where.split("t=")[1].split(" s")[0]) > release.time
