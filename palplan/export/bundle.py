@@ -18,10 +18,10 @@ def plan_files(result: PlanResult, version: str) -> dict[str, bytes]:
     began = time.perf_counter()
     traj = result.trajectory
     summary = result.summary()
-    document = trajectory_document(traj, result.cell, result.robot, version, summary)
-    # replay and plots are made from the samples as exported, so they match what other tools read
+    # every file is made from the samples as exported, so they match what other tools read
     exported = as_exported(traj)
-    files = {"trajectory.csv": csv_bytes(traj), "trajectory.json": json_bytes(document),
+    document = trajectory_document(exported, result.cell, result.robot, version, summary)
+    files = {"trajectory.csv": csv_bytes(exported), "trajectory.json": json_bytes(document),
              "trajectory.mcap": mcap_bytes(exported, result.cell, result.robot, result.tasks, summary)}
     segments = [(s["kind"], s["start_s"], s["end_s"], s["box"]) for s in document["segments"]]
     files["replay.html"] = replay_html(exported, result.cell, result.robot, result.tasks, segments)

@@ -18,11 +18,13 @@ def _number(value: float) -> str:
 
 
 def csv_bytes(traj: Trajectory) -> bytes:
+    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
+    texts = [_number(v) for v in values.ravel().tolist()]
+    width = values.shape[1]
     out = io.StringIO()
     out.write(",".join(COLUMNS) + "\n")
-    for k in range(len(traj.times)):
-        row = [traj.times[k], *traj.positions[k], *traj.velocities[k], *traj.accelerations[k]]
-        out.write(",".join(_number(float(v)) for v in row) + f",{int(traj.box[k])}\n")
+    for k, box in enumerate(traj.box.astype(int).tolist()):
+        out.write(",".join(texts[k * width:(k + 1) * width]) + f",{box}\n")
     return out.getvalue().encode("ascii")
 
 

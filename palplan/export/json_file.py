@@ -23,12 +23,9 @@ def _pose(pose: np.ndarray) -> dict:
 
 
 def _rounded(array: np.ndarray) -> np.ndarray:
-    """Values as the files carry them (12 significant digits)."""
-    return np.vectorize(lambda v: float(f"{v:.12g}"))(array) if array.size else array
-
-
-def _floats(array: np.ndarray) -> list:
-    return _rounded(array).tolist()
+    """Values as the files carry them (12 significant digits): through the very text written."""
+    flat = [float(f"{v:.12g}") for v in np.asarray(array, dtype=float).ravel().tolist()]
+    return np.array(flat, dtype=float).reshape(np.shape(array))
 
 
 def as_exported(traj: Trajectory) -> Trajectory:
@@ -39,6 +36,8 @@ def as_exported(traj: Trajectory) -> Trajectory:
 
 def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version: str,
                         summary: dict) -> dict:
+    """The JSON document of a trajectory as exported (see as_exported: its samples are written
+    as they are)."""
     return {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -67,10 +66,15 @@ def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version
                       "allowed_touches": sorted([list(p) for p in s.scene.touching])}
                      for s in traj.segments],
         "summary": summary,
-        "samples": {"t": _floats(traj.times), "q": _floats(traj.positions), "qd": _floats(traj.velocities),
-                    "qdd": _floats(traj.accelerations), "box": traj.box.astype(int).tolist()},
+        "samples": {"t": traj.times.tolist(), "q": traj.positions.tolist(), "qd": traj.velocities.tolist(),
+                    "qdd": traj.accelerations.tolist(), "box": traj.box.astype(int).tolist()},
     }
 
 
 def json_bytes(document: dict) -> bytes:
-    return (json.dumps(document, indent=1, sort_keys=False) + "\n").encode("utf-8")
+    """Metadata indented for reading, the samples compact (most of the file)."""
+    head = {k: v for k, v in document.items() if k != "samples"}
+    text = json.dumps(head, indent=1)
+    if "samples" in document:
+        text = text[:-2] + ',\n "samples": ' + json.dumps(document["samples"], separators=(",", ":")) + "\n}"
+    return (text + "\n").encode("utf-8")
