@@ -9,7 +9,7 @@ from __future__ import annotations
 import io
 import json
 import struct
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -78,14 +78,6 @@ def _pose(matrix: np.ndarray) -> Pose:
                 orientation=Quaternion(x=float(x), y=float(y), z=float(z), w=float(w)))
 
 
-def _transform(parent: str, child: str, matrix: np.ndarray, t: float) -> FrameTransform:
-    w, x, y, z = quaternion_wxyz(matrix[:3, :3])
-    p = matrix[:3, 3]
-    return FrameTransform(timestamp=_stamp(t), parent_frame_id=parent, child_frame_id=child,
-                          translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                          rotation=Quaternion(x=float(x), y=float(y), z=float(z), w=float(w)))
-
-
 def _shape(kind: str, size: np.ndarray, pose: np.ndarray, color: Color) -> dict:
     """A scene primitive as keyword arguments for SceneEntity (cubes / cylinders / spheres)."""
     p = _pose(pose)
@@ -108,7 +100,20 @@ def _entity(t: float, frame: str, entity_id: str, shapes: list[dict], frame_lock
     return SceneEntity(timestamp=_stamp(t), frame_id=frame, id=entity_id, frame_locked=frame_locked, **merged)
 
 
-def _link_transforms(robot: RobotModel, q: np.ndarray, t: float) -> list[FrameTransform]:
+@dataclass(frozen=True)
+class _TfLink:
+    """One /tf transform, parent link -> child link: constant, or a constant times a turn about
+    the child's joint axis (the translation stays: the joint turns about the child's origin)."""
+
+    parent: str
+    child: str
+    translation: np.ndarray
+    rotation_wxyz: np.ndarray  # at joint angle 0
+    joint: int | None  # index into q of the joint that turns it
+    axis: np.ndarray  # unit axis in the child frame
+
+
+def _link_transforms(robot: RobotModel, q: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
     """world -> the URDF root link, then one transform per URDF joint (parent link -> child link)."""
     model, data = robot.model, robot.data
     pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
@@ -120,12 +125,55 @@ def _link_transforms(robot: RobotModel, q: np.ndarray, t: float) -> list[FrameTr
             continue
         joint_frame = model.frames[frame.parentFrame]
         if joint_frame.type not in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT) or frame.parentFrame == 0:
-            out.append(_transform(WORLD, frame.name, root @ data.oMf[index].homogeneous, t))
+            out.append((WORLD, frame.name, root @ data.oMf[index].homogeneous))
             continue
         parent = joint_frame.parentFrame
-        relative = (data.oMf[parent].inverse() * data.oMf[index]).homogeneous
-        out.append(_transform(model.frames[parent].name, frame.name, relative, t))
+        out.append((model.frames[parent].name, frame.name, (data.oMf[parent].inverse() * data.oMf[index]).homogeneous))
     return out
+
+
+def _tf_links(robot: RobotModel) -> tuple[_TfLink, ...]:
+    """The /tf chain as constants and joint axes, found by turning each joint alone, and checked
+    against forward kinematics at a configuration with every joint turned."""
+    zero = np.zeros(robot.dof)
+    at_zero = _link_transforms(robot, zero)
+    links = []
+    for index, (parent, child, matrix) in enumerate(at_zero):
+        joint, axis = None, np.zeros(3)
+        for j in range(robot.dof):
+            turned = zero.copy()
+            turned[j] = 0.5
+            other = _link_transforms(robot, turned)[index][2]
+            if not np.allclose(other, matrix, atol=1e-12):
+                joint = j
+                axis = pin.log3(matrix[:3, :3].T @ other[:3, :3]) / 0.5
+                break
+        links.append(_TfLink(parent, child, matrix[:3, 3].copy(), quaternion_wxyz(matrix[:3, :3]), joint, axis))
+    probe = np.linspace(-1.1, 1.3, robot.dof)
+    for link, (_, _, matrix) in zip(links, _link_transforms(robot, probe)):
+        rebuilt = _tf_rotations(link, probe[None, :])[0]
+        # two unit quaternions of one rotation have a dot product of +-1
+        if not (np.allclose(matrix[:3, 3], link.translation, atol=1e-12)
+                and abs(abs(float(rebuilt @ quaternion_wxyz(matrix[:3, :3]))) - 1.0) < 1e-9):
+            raise ValueError(f"/tf: the transform {link.parent} -> {link.child} is not a constant times one joint turn")
+    return tuple(links)
+
+
+def _tf_rotations(link: _TfLink, q: np.ndarray) -> np.ndarray:
+    """(K, 4) quaternions wxyz, w >= 0, of the link's rotation at each row of q."""
+    w0, x0, y0, z0 = link.rotation_wxyz
+    if link.joint is None:
+        return np.tile(link.rotation_wxyz, (len(q), 1))
+    half = q[:, link.joint] / 2.0
+    c, s = np.cos(half), np.sin(half)
+    ax, ay, az = link.axis[0] * s, link.axis[1] * s, link.axis[2] * s
+    # q0 * (c, a s)
+    w = w0 * c - x0 * ax - y0 * ay - z0 * az
+    x = w0 * ax + x0 * c + y0 * az - z0 * ay
+    y = w0 * ay - x0 * az + y0 * c + z0 * ax
+    z = w0 * az + x0 * ay - y0 * ax + z0 * c
+    out = np.column_stack([w, x, y, z])
+    return out * np.where(out[:, :1] < 0, -1.0, 1.0)
 
 
 def _cdr_string(text: str) -> bytes:
@@ -233,6 +281,11 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
     limit_step = int(round(LIMITS_PERIOD_S / traj.period))
     samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(wait_at)
                      | set(range(0, len(traj.times), limit_step)))
+    # every /tf message at once: constants and one turn per joint (see _tf_links)
+    links = _tf_links(robot)
+    tf_row = {k: row for row, k in enumerate(samples)}
+    rotations = [_tf_rotations(link, traj.positions[samples]) for link in links]
+    translations = [link.translation.tolist() for link in links]
     for k in samples:
         t = float(traj.times[k])
         log_time = _ns(t)
@@ -253,7 +306,13 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
                                "velocity": float(robot.velocity_limit[j]),
                                "velocity_min": -float(robot.velocity_limit[j])}
                         for j, name in enumerate(robot.joint_names)}, log_time=log_time)
-        tf.log(FrameTransforms(transforms=_link_transforms(robot, traj.positions[k], t)), log_time=log_time)
+        row = tf_row[k]
+        tf.log(FrameTransforms(transforms=[
+            FrameTransform(timestamp=_stamp(t), parent_frame_id=link.parent, child_frame_id=link.child,
+                           translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                           rotation=Quaternion(w=float(r[row, 0]), x=float(r[row, 1]), y=float(r[row, 2]),
+                                               z=float(r[row, 3])))
+            for link, p, r in zip(links, translations, rotations)]), log_time=log_time)
         joints.log(JointStates(timestamp=_stamp(t), joints=[
             JointState(name=name, position=float(traj.positions[k, j]), velocity=float(traj.velocities[k, j]),
                        acceleration=float(traj.accelerations[k, j]))
