@@ -87,12 +87,23 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                for via in cell.timing.via_fractions]
     if len(planned) > 2:
         options += [("direct", planned[[0, -1]], top, 0.0) for top in cell.timing.line_top_fractions]
+    # quickest first by the duration before any slowing (a lower bound): once that is no quicker
+    # than the best law found, no later candidate can be
+    ranked = []
     for name, vias, top, via in options:
+        try:
+            ranked.append((_first_duration(subspace, motion, vias, (name, top, via), setup), name, vias, top, via))
+        except RetimingError:
+            continue  # this candidate cannot be timed; the plain law can
+    ranked.sort(key=lambda option: option[0])
+    for bound, name, vias, top, via in ranked:
+        if bound >= best.duration:
+            break
         try:
             fitted = _fit_limits(robot, cell, subspace, motion, vias, (name, top, via), setup,
                                  give_up_after=best.duration)
         except RetimingError:
-            continue  # this candidate cannot be timed; the plain law can
+            continue
         if fitted is None:
             continue
         timed, _ = fitted
@@ -153,25 +164,11 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer)."""
     holding = motion.held is not None
-    joint = setup.joint
-    shapes = {name: (setup.shapes[name], setup.lines[name]) for name in setup.shapes}
-    bounds = _Pieces(setup.lines.get("retreat"), [joint] * (len(vias) - 1), setup.lines.get("approach"))
-    _, top_fraction, via_fraction = candidate
+    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
-        lines: dict[str, LineLaw] = {}
-        for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
-            if line is None:
-                continue
-            line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
-            piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
-            lines[name] = _line(shapes[name][0], line, line_bounds_now, piece, top_fraction, name == "approach",
-                                f"{motion.label} {name}")
-        start = _top_state(subspace, lines.get("retreat"), motion.start.q)
-        end = _top_state(subspace, lines.get("approach"), motion.end.q)
-        velocities = via_velocities(vias, joint, via_fraction)
-        transit = join_vias(start, end, vias, velocities, bounds.transit, motion.label)
+        lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
         if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
             return None
         times, q, qd, qdd, piece_index, spans = _sample(subspace, lines, transit, h)
@@ -186,6 +183,32 @@ def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
     raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
                         f"(peak / limit: {detail})")
+
+
+def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: tuple[str, float, float],
+           setup: _Setup, bounds: _Pieces) -> tuple[dict[str, LineLaw], JoinedTransit]:
+    """The lines' and the transit's laws under the pieces' bounds."""
+    _, top_fraction, via_fraction = candidate
+    lines: dict[str, LineLaw] = {}
+    for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
+        if line is None:
+            continue
+        line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
+        piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
+        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction, name == "approach",
+                            f"{motion.label} {name}")
+    start = _top_state(subspace, lines.get("retreat"), motion.start.q)
+    end = _top_state(subspace, lines.get("approach"), motion.end.q)
+    velocities = via_velocities(vias, setup.joint, via_fraction)
+    return lines, join_vias(start, end, vias, velocities, bounds.transit, motion.label)
+
+
+def _first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
+                    candidate: tuple[str, float, float], setup: _Setup) -> float:
+    """The candidate's duration before any piece is slowed: a lower bound on its final one."""
+    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
+    lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
+    return transit.duration + sum(line.duration for line in lines.values())
 
 
 def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
