@@ -49,7 +49,7 @@ def iterate_to_pose(robot: RobotModel, target: np.ndarray, seed: np.ndarray, set
             best, best_at = worst, iterations
         elif iterations - best_at >= _STALL_ITERATIONS:
             break  # no progress for a while: stuck at a joint limit or circling, not converging
-        q = np.clip(q + settings.step * u, lower, upper)
+        q = np.minimum(np.maximum(q + settings.step * u, lower), upper)  # np.clip, quicker
     pose = tool_pose(robot, q)
     position_error = float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))
     orientation_error = rotation_angle(pose[:3, :3], target[:3, :3])

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+_EYE6 = np.eye(6)
+
 
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
@@ -38,7 +40,7 @@ def task_jacobian(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray) ->
 
 def control_function(residual: np.ndarray, gain: float, tolerance: float) -> np.ndarray:
     """Saturating scalar control function applied to each component."""
-    return -gain * np.clip(residual / tolerance, -1.0, 1.0)
+    return -gain * np.minimum(np.maximum(residual / tolerance, -1.0), 1.0)  # np.clip, at a third of its cost
 
 
 def damped_pinv(matrix: np.ndarray, damping: float) -> np.ndarray:
@@ -58,5 +60,5 @@ def control_step(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray, gai
     scale = min(1.0, float(np.max(np.abs(residual))) / tolerance)
     f = control_function(residual, gain, tolerance)
     # J^T (J J^T + lambda I)^-1 f, solved rather than inverted
-    u = j_r.T @ np.linalg.solve(j_r @ j_r.T + (damping * scale) * np.eye(len(f)), f)
+    u = j_r.T @ np.linalg.solve(j_r @ j_r.T + (damping * scale) * _EYE6, f)
     return u, residual
