@@ -76,7 +76,7 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
         ax.plot(traj.times, np.where(held, np.nan, values), lw=0.8, color="#bbbbbb", label="no box")
         ax.axhline(limit, color="#d9534f", ls="--", lw=1.0, label="limit while held")
         peak = float(np.max(np.where(held, values, 0.0)))
-        ax.set_title(f"box {label}: peak while held {peak:.3g} (limit {limit:g})", fontsize=9)
+        ax.set_title(f"box {label}: peak while held {peak:.4g} (limit {limit:g})", fontsize=9)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         _events(ax, traj)
