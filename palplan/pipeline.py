@@ -16,7 +16,8 @@ from palplan.errors import PlanningError
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
 from palplan.robot.model import RobotModel, load_robot
-from palplan.timing.motion import TimedMotion, time_motion
+from palplan.timing.fit import TimedMotion
+from palplan.timing.motion import time_motion
 from palplan.trajectory.assemble import assemble
 from palplan.types import MotionPath, Trajectory
 from palplan.validate.checks import CheckResult

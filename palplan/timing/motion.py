@@ -1,67 +1,27 @@
 """Time one motion: the vertical lines by a jerk-limited height law, the transit by Ruckig through
-its vias, joined without a stop; every limit then measured on the 4 ms samples.
+its vias, joined without a stop; the quickest candidate law whose transit is collision-free.
 
 The lines end (and begin) at a speed, so the transit bends away from them rather than stopping;
 how fast is a choice between a quicker motion and a wider bulge away from the planned polyline.
-Candidates go from the quickest to the plain one (lines at rest at their tops, transit stopping
-at every via, which lies exactly on the collision-checked polyline); the first whose transit is
-collision-free is kept. Within a candidate, any piece whose sampled peaks exceed a limit is run
-slower (its bounds scaled as a time stretch) and the motion timed again.
+The plain law (lines at rest at their tops, transit stopping at every via) lies exactly on the
+collision-checked polyline; every other candidate must be quicker and collision-free. Each
+candidate is timed within every limit by timing/fit.py.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
-from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
-from palplan.timing.joins import JoinedTransit, JointBounds, State, join_vias, via_velocities
-from palplan.timing.line import LineBounds, LineLaw, line_bounds, line_law, line_shape, reachable_speed
-from palplan.types import MotionPath, VerticalLine
-from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
-
-_MARGIN = 0.98  # aim a little under a limit when stretching a piece
-
-
-@dataclass(frozen=True)
-class TimedMotion:
-    """Samples every period from the start (at rest) to the end (at rest, the last sample)."""
-
-    positions: np.ndarray  # (K, 6)
-    velocities: np.ndarray
-    accelerations: np.ndarray
-    spans: tuple[tuple[str, float, float], ...]  # (retreat | transit | approach, start s, end s)
-    duration: float  # exact end of the motion (s); the last sample is at or after it
-    candidate: tuple[str, float, float]  # transit (planned | direct), line-top and via speed fractions
-    attempts: int
-    peak_ratios: dict[str, float]
-
-
-def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:
-    """|value| / limit per sample (worst joint) of each finite-difference quantity, and its order
-    (1 speed, 2 acceleration, 3 jerk). Jerk values sit between samples (k - 1/2)."""
-    h = cell.motion.sample_period
-    ratios = {
-        "joint velocity": np.max(np.abs(fd_velocity(q, h)) / robot.velocity_limit, axis=1),
-        "joint acceleration": np.max(np.abs(fd_acceleration(q, h)) / robot.acceleration_limit, axis=1),
-        "joint jerk": np.max(np.abs(fd_jerk(q, h)) / robot.jerk_limit, axis=1),
-    }
-    if holding:
-        tip = tool_positions(robot, q)
-        ratios["box acceleration"] = np.linalg.norm(fd_acceleration(tip, h), axis=1) / cell.motion.box_acceleration_max
-        ratios["box jerk"] = np.linalg.norm(fd_jerk(tip, h), axis=1) / cell.motion.box_jerk_max
-    return ratios
-
-
-_ORDER = {"joint velocity": 1, "joint acceleration": 2, "joint jerk": 3, "box acceleration": 2, "box jerk": 3}
+from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
+from palplan.timing.joins import JoinedTransit
+from palplan.types import MotionPath
 
 
 def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
@@ -77,8 +37,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     """
     acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
     planned = motion.transit
-    setup = _setup(robot, cell, motion)
-    best, plain_transit = _fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0), setup)
+    setup = setup_candidates(robot, cell, motion)
+    best, plain_transit = fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0), setup)
     deviation = _polyline_deviation(plain_transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
@@ -92,7 +52,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     ranked = []
     for name, vias, top, via in options:
         try:
-            ranked.append((_first_duration(subspace, motion, vias, (name, top, via), setup), name, vias, top, via))
+            bound = first_duration(subspace, motion, vias, (name, top, via), setup)
+            ranked.append((bound, name, vias, top, via))
         except RetimingError:
             continue  # this candidate cannot be timed; the plain law can
     ranked.sort(key=lambda option: option[0])
@@ -100,7 +61,7 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         if bound >= best.duration:
             break
         try:
-            fitted = _fit_limits(robot, cell, subspace, motion, vias, (name, top, via), setup,
+            fitted = fit_limits(robot, cell, subspace, motion, vias, (name, top, via), setup,
                                  give_up_after=best.duration)
         except RetimingError:
             continue
@@ -123,189 +84,6 @@ def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
             u = float(np.clip((x - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-18), 0.0, 1.0))
             worst = max(worst, float(np.linalg.norm(x - (a + u * (b - a)))))
     return worst
-
-
-@dataclass(frozen=True)
-class _Pieces:
-    retreat: LineBounds | None
-    transit: list[JointBounds]
-    approach: LineBounds | None
-
-
-@dataclass(frozen=True)
-class _Setup:
-    """What every candidate of one motion shares: the lines' shapes and the starting bounds."""
-
-    shapes: dict[str, CubicSpline]
-    lines: dict[str, LineBounds]
-    joint: JointBounds
-
-
-def _setup(robot: RobotModel, cell: Cell, motion: MotionPath) -> _Setup:
-    holding = motion.held is not None
-    scale = cell.timing.limit_scale
-    free = list(FREE_JOINTS)
-    joint = JointBounds(robot.velocity_limit[free] * scale, robot.acceleration_limit[free] * scale,
-                        robot.jerk_limit[free] * scale)
-    box_acc = cell.motion.box_acceleration_max * scale if holding else None
-    box_jerk = cell.motion.box_jerk_max * scale if holding else None
-    shapes, lines = {}, {}
-    for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
-        if line is not None:
-            shapes[name] = line_shape(line.heights, line.points)
-            lines[name] = line_bounds(shapes[name], line.length, robot.velocity_limit * scale,
-                                      robot.acceleration_limit * scale, robot.jerk_limit * scale, box_acc, box_jerk)
-    return _Setup(shapes, lines, joint)
-
-
-def _fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                candidate: tuple[str, float, float], setup: _Setup,
-                give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
-    """The candidate's law with every sampled peak within its limit, or None once it is no quicker
-    than give_up_after (slowing pieces down only makes it longer)."""
-    holding = motion.held is not None
-    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
-    h = cell.motion.sample_period
-    worst: dict[str, float] = {}
-    for attempt in range(1, cell.timing.max_attempts + 1):
-        lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
-        if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
-            return None
-        times, q, qd, qdd, piece_index, spans = _sample(subspace, lines, transit, h)
-        ratios = peak_ratios(robot, cell, q, holding)
-        worst = {k: float(np.max(v)) for k, v in ratios.items()}
-        if max(worst.values()) <= 1.0:
-            timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=spans,
-                                duration=spans[-1][2], candidate=candidate, attempts=attempt, peak_ratios=worst)
-            return timed, transit
-        bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt,
-                          whole=attempt > cell.timing.max_attempts // 2)
-    detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
-    raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
-                        f"(peak / limit: {detail})")
-
-
-def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: tuple[str, float, float],
-           setup: _Setup, bounds: _Pieces) -> tuple[dict[str, LineLaw], JoinedTransit]:
-    """The lines' and the transit's laws under the pieces' bounds."""
-    _, top_fraction, via_fraction = candidate
-    lines: dict[str, LineLaw] = {}
-    for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
-        if line is None:
-            continue
-        line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
-        piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
-        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction, name == "approach",
-                            f"{motion.label} {name}")
-    start = _top_state(subspace, lines.get("retreat"), motion.start.q)
-    end = _top_state(subspace, lines.get("approach"), motion.end.q)
-    velocities = via_velocities(vias, setup.joint, via_fraction)
-    return lines, join_vias(start, end, vias, velocities, bounds.transit, motion.label)
-
-
-def _first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                    candidate: tuple[str, float, float], setup: _Setup) -> float:
-    """The candidate's duration before any piece is slowed: a lower bound on its final one."""
-    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
-    lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
-    return transit.duration + sum(line.duration for line in lines.values())
-
-
-def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
-          reversed_: bool, label: str) -> LineLaw:
-    """The line's law; its top speed within reach, and within what the transit piece it joins allows."""
-    slope = np.abs(shape(line.length, 1))[list(FREE_JOINTS)] + 1e-12
-    bend = np.abs(shape(line.length, 2))[list(FREE_JOINTS)] + 1e-12
-    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
-    cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
-    speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))
-    return line_law(shape, line.length, bounds, fraction * speed, reversed_, label)
-
-
-def _top_state(subspace: LevelSubspace, line: LineLaw | None, rest: np.ndarray) -> State:
-    if line is None:
-        x = subspace.reduced(rest)
-        return State(x, np.zeros_like(x), np.zeros_like(x))
-    q, qd, qdd = line.top_state()
-    return State(subspace.reduced(q), subspace.reduced(qd), subspace.reduced(qdd))
-
-
-def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
-    """Samples at k h of retreat, transit, approach; the piece of each sample (0 retreat, 1.. the
-    transit pieces, then the approach) and the time span of each part."""
-    parts: list[tuple[str, float, float]] = []
-    clock = 0.0
-    if "retreat" in lines:
-        parts.append(("retreat", clock, clock + lines["retreat"].duration))
-        clock += lines["retreat"].duration
-    parts.append(("transit", clock, clock + transit.duration))
-    clock += transit.duration
-    if "approach" in lines:
-        parts.append(("approach", clock, clock + lines["approach"].duration))
-        clock += lines["approach"].duration
-    count = int(math.ceil(clock / h - 1e-9)) + 1
-    times = np.arange(count) * h
-    q = np.zeros((count, 6))
-    qd = np.zeros((count, 6))
-    qdd = np.zeros((count, 6))
-    piece = np.zeros(count, dtype=int)
-    transit_pieces = len(transit.pieces)
-    for kind, t0, t1 in parts:
-        # the last part also covers the samples past its end: they hold its final state (at rest)
-        mask = (times >= t0) & ((times < t1) | (kind == parts[-1][0]))
-        if kind == "transit":
-            x, xd, xdd = transit.states(times[mask] - t0)
-            q[mask], qd[mask], qdd[mask] = subspace.full_many(x), _full_rates(xd), _full_rates(xdd)
-            piece[mask] = 1 + transit.piece_of(times[mask] - t0)
-        else:
-            q[mask], qd[mask], qdd[mask] = lines[kind].states(times[mask] - t0)
-            piece[mask] = 0 if kind == "retreat" else transit_pieces + 1
-    tail = times > parts[-1][2]
-    qd[tail] = 0.0
-    qdd[tail] = 0.0
-    return times, q, qd, qdd, piece, tuple(parts)
-
-
-def _full_rates(xd: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(xd), 6))
-    out[:, list(FREE_JOINTS)] = xd
-    out[:, 4] = -xd[:, 1] - xd[:, 2]
-    return out
-
-
-def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,
-             margin: float, whole: bool) -> _Pieces:
-    """Lower the bounds of every piece with a sample over a limit, by ratio / margin: the bound
-    of that quantity (a joint's speed, acceleration or jerk), both speed and acceleration for the
-    box's acceleration (k^2 and k of a time stretch), all three for its jerk; with `whole`, the
-    whole piece runs slower (k = (ratio / margin)^(1/order)). The margin grows with every
-    attempt, for peaks that slowing one piece moves to the next."""
-    count = len(bounds.transit) + 2
-    factors = np.ones((count, 3))  # divisors of speed, acceleration, jerk
-    for name, values in ratios.items():
-        order = _ORDER[name]
-        if len(values) == len(times) + 1:  # jerk: between samples k-1 and k
-            at = np.clip(np.arange(len(values)) - 1, 0, len(times) - 1)
-        else:
-            at = np.arange(len(values))
-        for index in np.flatnonzero(values > 1.0):
-            excess = values[index] / margin
-            if whole or name == "box jerk":
-                k = excess ** (1.0 / order)
-                wanted = np.array([k, k * k, k**3])
-            elif name == "box acceleration":
-                wanted = np.array([np.sqrt(excess), excess, 1.0])
-            else:
-                wanted = np.ones(3)
-                wanted[order - 1] = excess
-            p = piece[at[index]]
-            factors[p] = np.maximum(factors[p], wanted)
-
-    def lowered(b, f):
-        return b if b is None or np.all(f <= 1.0) else b.divided(*f)
-
-    transit = [lowered(b, f) for b, f in zip(bounds.transit, factors[1:-1])]
-    return _Pieces(lowered(bounds.retreat, factors[0]), transit, lowered(bounds.approach, factors[-1]))
 
 
 def _dense_transit(subspace: LevelSubspace, timed: TimedMotion, period: float, max_step: float,

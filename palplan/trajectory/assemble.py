@@ -10,7 +10,7 @@ import numpy as np
 
 from palplan.cellfile.pattern import BoxTask
 from palplan.collision.world import Scene
-from palplan.timing.motion import TimedMotion
+from palplan.timing.fit import TimedMotion
 from palplan.types import Event, MotionPath, Segment, Trajectory
 
 
