@@ -23,11 +23,8 @@ class JointBounds:
     acceleration: np.ndarray
     jerk: np.ndarray
 
-    def scaled(self, k: float) -> JointBounds:
-        """The bounds of the same motion run k times slower."""
-        return JointBounds(self.velocity / k, self.acceleration / k**2, self.jerk / k**3)
-
     def divided(self, speed: float, acceleration: float, jerk: float) -> JointBounds:
+        """The bounds with each divided by its factor (a time stretch k is k, k^2, k^3)."""
         return JointBounds(self.velocity / speed, self.acceleration / acceleration, self.jerk / jerk)
 
 

@@ -25,11 +25,8 @@ class LineBounds:
     acceleration: float
     jerk: float
 
-    def scaled(self, k: float) -> LineBounds:
-        """The bounds of the same law run k times slower."""
-        return LineBounds(self.speed / k, self.acceleration / k**2, self.jerk / k**3)
-
     def divided(self, speed: float, acceleration: float, jerk: float) -> LineBounds:
+        """The bounds with each divided by its factor (a time stretch k is k, k^2, k^3)."""
         return LineBounds(self.speed / speed, self.acceleration / acceleration, self.jerk / jerk)
 
 
