@@ -1,6 +1,8 @@
-"""`make bench`: how fast palplan plans, and how fast the robot then works, against two baselines:
-the physical bound (no path between the same rest states can be faster) and the report's
-controller on the same poses. Prints a table and writes out/bench.json."""
+"""`make bench`: how fast palplan plans, and how fast the robot then works, against three
+yardsticks: the physical bound (no path between the same rest states can be faster), TOPP-RA's
+second-order optimum along the same paths (path_bound.py) and the report's controller on the same
+poses. For the default cell and a long job of several pallets; prints a table and writes
+out/bench.json."""
 
 from __future__ import annotations
 

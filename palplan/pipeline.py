@@ -10,7 +10,7 @@ import numpy as np
 from palplan.cellfile.load import load_cell
 from palplan.cellfile.pattern import BoxTask, box_tasks
 from palplan.cellfile.schema import Cell
-from palplan.collision.fast import COARSE_STEPS, FastWorld, states_free
+from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
 from palplan.errors import PlanningError
 from palplan.planning.motions import motion_paths, rest_states
@@ -54,16 +54,6 @@ class _Stopwatch:
         return result
 
 
-def _all_free(world: FastWorld, scene, check_step: float):
-    """Checks states no more than check_step of robot motion apart (as the planner's are)."""
-    fine = world.checker(scene)
-    coarse = world.checker(scene, extra_margin=COARSE_STEPS * check_step)
-
-    def free(configurations: np.ndarray) -> bool:
-        return states_free(configurations, fine, coarse, COARSE_STEPS)
-    return free
-
-
 def plan(cell_path: str, pallets: int = 1) -> PlanResult:
     """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
     Raises CellError, UnreachableError, PlanningError or RetimingError."""
@@ -85,7 +75,7 @@ def plan(cell_path: str, pallets: int = 1) -> PlanResult:
         # a repeated path has the same time law
         timed.append(timed[m.reuses] if m.reuses is not None else
                      watch.run("timing", time_motion, robot, cell, subspace, m,
-                               _all_free(world, m.scenes["transit"], cell.planner.check_step), max_step))
+                               world.path_checker(m.scenes["transit"]).states_free, max_step))
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)

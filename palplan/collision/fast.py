@@ -48,6 +48,7 @@ class FastWorld:
         self.robot = robot
         self.margin = margin
         self.tasks = tasks
+        self.check_step = cell.planner.check_step
         model = robot.model
         self.geometry = pin.GeometryModel()
         owner: list[str] = []  # body or obstacle name of each geometry object
@@ -104,6 +105,9 @@ class FastWorld:
 
     def checker(self, scene: Scene, extra_margin: float = 0.0) -> FastChecker:
         return FastChecker(self, scene, extra_margin)
+
+    def path_checker(self, scene: Scene) -> PathChecker:
+        return PathChecker(self, scene)
 
 
 class FastChecker:
@@ -166,3 +170,22 @@ def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reac
         proven[index:anchor + 1] = True
         index = anchor + 1
     return True
+
+
+class PathChecker:
+    """One scene's checks for rows of states no more than planner.check_step of robot motion
+    apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`)."""
+
+    def __init__(self, world: FastWorld, scene: Scene) -> None:
+        self.fine = world.checker(scene)
+        self.coarse = world.checker(scene, extra_margin=COARSE_STEPS * world.check_step)
+
+    @property
+    def calls(self) -> int:
+        return self.fine.calls + self.coarse.calls
+
+    def valid(self, q: np.ndarray) -> bool:
+        return self.fine.valid(q)
+
+    def states_free(self, states: np.ndarray) -> bool:
+        return states_free(states, self.fine, self.coarse, COARSE_STEPS)

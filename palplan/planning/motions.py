@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import replace
-from functools import partial
 
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
-from palplan.collision.fast import COARSE_STEPS, FastWorld, states_free
+from palplan.collision.fast import FastWorld
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
@@ -119,46 +119,50 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         key = (start.kind, _slot(start, tasks), start.q.tobytes(), end.kind, _slot(end, tasks), end.q.tobytes(),
                tuple(tasks[b].slot for b in placed), held is not None, waiting is not None)
         if key in seen:
-            first = motions[seen[key]]
-            motions.append(replace(first, label=label, start=start, end=end, held=held, scenes=scenes,
-                                   plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0},
-                                   reuses=seen[key]))
-            if end.kind == "release":
-                placed.append(end.box)
-            continue
-        seen[key] = index
-        retreat = approach = None
-        if start.kind != "home":
-            retreat = VerticalLine(heights, vertical_line(robot, subspace, start.q, start.tool_pose, heights,
-                                                          cell.ik, f"{label} retreat", cell.path))
-        if end.kind != "home":
-            approach = VerticalLine(heights, vertical_line(robot, subspace, end.q, end.tool_pose, heights,
-                                                           cell.ik, f"{label} approach", cell.path))
-        top_start = retreat.points[-1] if retreat is not None else start.q
-        top_end = approach.points[-1] if approach is not None else end.q
-        checker = world.checker(base)
-        coarse = world.checker(base, extra_margin=COARSE_STEPS * cell.planner.check_step)
-        transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
-                                      max_step, cell.planner.seed + index, label,
-                                      _lifted_vias(cell, robot, subspace, start, end, top_start, top_end),
-                                      partial(states_free, fine=checker, coarse=coarse, reach=COARSE_STEPS))
-        stats["checks"] = checker.calls + coarse.calls
-        motions.append(MotionPath(label=label, start=start, end=end, held=held, retreat=retreat,
-                                  transit=transit, approach=approach, scenes=scenes, plan_stats=stats))
+            motion = replace(motions[seen[key]], label=label, start=start, end=end, held=held, scenes=scenes,
+                             plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0}, reuses=seen[key])
+        else:
+            seen[key] = index
+            motion = _plan_motion(cell, robot, subspace, world, start, end, held, scenes, heights, max_step,
+                                  index, label)
+        motions.append(motion)
         if end.kind == "release":
             placed.append(end.box)
     return motions
 
 
+def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, start: RestState,
+                 end: RestState, held: int | None, scenes: dict[str, Scene], heights: np.ndarray,
+                 max_step: float, index: int, label: str) -> MotionPath:
+    """The vertical lines at both ends and a planned transit between their tops."""
+    retreat = approach = None
+    if start.kind != "home":
+        retreat = VerticalLine(heights, vertical_line(robot, subspace, start.q, start.tool_pose, heights,
+                                                      cell.ik, f"{label} retreat", cell.path))
+    if end.kind != "home":
+        approach = VerticalLine(heights, vertical_line(robot, subspace, end.q, end.tool_pose, heights,
+                                                       cell.ik, f"{label} approach", cell.path))
+    top_start = retreat.points[-1] if retreat is not None else start.q
+    top_end = approach.points[-1] if approach is not None else end.q
+    checker = world.path_checker(scenes["transit"])
+    transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
+                                  max_step, cell.planner.seed + index, label,
+                                  _lifted_vias(cell, robot, subspace, start, end, top_start, top_end),
+                                  checker.states_free)
+    stats["checks"] = checker.calls
+    return MotionPath(label=label, start=start, end=end, held=held, retreat=retreat, transit=transit,
+                      approach=approach, scenes=scenes, plan_stats=stats)
+
+
 def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: RestState, end: RestState,
-                 top_start: np.ndarray, top_end: np.ndarray) -> list[np.ndarray]:
+                 top_start: np.ndarray, top_end: np.ndarray) -> Iterator[np.ndarray]:
     """Transits that go up the vertical lines to a common height (the higher line top plus each of
     planner.lift_heights_m), cross over at that height, and come down the other line: the usual
-    way over a conveyor's edge or a stack. Heights out of reach are left out."""
+    way over a conveyor's edge or a stack. Heights out of reach are left out. Lazy: each lift's IK
+    is solved only when the ones before it were not free."""
     rule = cell.motion.approach_length
     lines = [(state, top) for state, top in ((start, top_start), (end, top_end)) if state.kind != "home"]
     highest = max(state.tool_pose[2, 3] for state, _ in lines) + rule if lines else 0.0
-    tries = []
     for lift in (0.0, *cell.planner.lift_heights):
         vias = []
         for state, top in lines:
@@ -172,8 +176,7 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: 
                 vias = None
                 break
         if vias:
-            tries.append(np.array(vias))
-    return tries
+            yield np.array(vias)
 
 
 def _slot(state: RestState, tasks: list[BoxTask]) -> int | None:

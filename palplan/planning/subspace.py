@@ -36,6 +36,15 @@ class LevelSubspace:
         out[:, 4] = self.pitch_sum - xs[:, 1] - xs[:, 2]
         return out
 
+    def full_rates(self, xd: np.ndarray) -> np.ndarray:
+        """(K, 6) joint rates (velocities, accelerations, ...) of (K, 4) free-joint rates: the map
+        is linear, so A4 stays 0 and A5 moves by -(A2 + A3)."""
+        xd = np.atleast_2d(xd)
+        out = np.zeros((xd.shape[0], 6))
+        out[:, list(FREE_JOINTS)] = xd
+        out[:, 4] = -xd[:, 1] - xd[:, 2]
+        return out
+
     def reduced(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(q, dtype=float)[list(FREE_JOINTS)].copy()
 

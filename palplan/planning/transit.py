@@ -6,9 +6,8 @@ borrowed pointers that must not outlive the planner (see the dependency notes).
 
 from __future__ import annotations
 
-import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from ompl import base as ob
@@ -26,24 +25,23 @@ _PLANNERS = {"RRTConnect": og.RRTConnect, "RRT": og.RRT, "BKPIECE1": og.BKPIECE1
              "KPIECE1": og.KPIECE1, "LBKPIECE1": og.LBKPIECE1, "PRM": og.PRM}
 
 
-def segment_states(a: np.ndarray, b: np.ndarray, max_step: float) -> np.ndarray:
-    """Points from a to b (both included) no further apart than max_step (2-norm)."""
-    count = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_step))
-    return a + (b - a) * (np.arange(count + 1)[:, None] / count)
+def subdivided(points: np.ndarray, max_step: float) -> np.ndarray:
+    """The polyline's points with straight subdivisions, no two neighbours further apart than
+    max_step (2-norm); every segment split into equal parts."""
+    parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(points, axis=0), axis=1) / max_step).astype(int))
+    interval = np.repeat(np.arange(len(parts)), parts)  # the segment each new point lies on
+    fraction = (np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts) + 1) / parts[interval]
+    return np.vstack([points[:1], points[interval] + (points[interval + 1] - points[interval]) * fraction[:, None]])
 
 
 def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, max_step: float) -> bool:
-    for a, b in zip(points[:-1], points[1:]):
-        for x in segment_states(a, b, max_step)[1:]:
-            if not is_valid(x):
-                return False
-    return bool(is_valid(points[0]))
+    return all(is_valid(x) for x in subdivided(points, max_step))
 
 
 def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
                  is_valid_full: Callable[[np.ndarray], bool], settings: PlannerSettings,
                  max_step: float, seed: int, label: str,
-                 preferred: list[np.ndarray] = (),
+                 preferred: Iterable[np.ndarray] = (),
                  states_free: Callable[[np.ndarray], bool] | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
     the straight line if it is free, else the first free polyline of `preferred` (6-D vias
@@ -65,8 +63,7 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     def free_polyline(points: np.ndarray) -> bool:
         if states_free is None:
             return polyline_valid(valid_reduced, points, max_step)
-        states = subspace.full_many(np.vstack([points[:1]] + [segment_states(a, b, max_step)[1:]
-                                                                for a, b in zip(points[:-1], points[1:])]))
+        states = subspace.full_many(subdivided(points, max_step))
         return bool(np.all((states[:, 4] >= a5_low) & (states[:, 4] <= a5_high)) and states_free(states))
 
     x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)

@@ -39,8 +39,8 @@ class TimedMotion:
 
 
 def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:
-    """|value| / limit per sample (worst joint) of each finite-difference quantity, and its order
-    (1 speed, 2 acceleration, 3 jerk). Jerk values sit between samples (k - 1/2)."""
+    """|value| / limit per sample (worst joint) of each finite-difference quantity (their orders,
+    1 speed, 2 acceleration, 3 jerk, in _ORDER). Jerk values sit between samples (k - 1/2)."""
     h = cell.motion.sample_period
     ratios = {
         "joint velocity": np.max(np.abs(fd_velocity(q, h)) / robot.velocity_limit, axis=1),
@@ -96,7 +96,7 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer)."""
     holding = motion.held is not None
-    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
+    bounds = _initial_bounds(setup, vias)
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
@@ -115,6 +115,10 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
     detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
     raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
                         f"(peak / limit: {detail})")
+
+
+def _initial_bounds(setup: CandidateSetup, vias: np.ndarray) -> _Pieces:
+    return _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
 
 
 def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: tuple[str, float, float],
@@ -138,8 +142,7 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
 def first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
                     candidate: tuple[str, float, float], setup: CandidateSetup) -> float:
     """The candidate's duration before any piece is slowed: a lower bound on its final one."""
-    bounds = _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
-    lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
+    lines, transit = _build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias))
     return transit.duration + sum(line.duration for line in lines.values())
 
 
@@ -187,7 +190,7 @@ def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedT
         mask = (times >= t0) & ((times < t1) | (kind == parts[-1][0]))
         if kind == "transit":
             x, xd, xdd = transit.states(times[mask] - t0)
-            q[mask], qd[mask], qdd[mask] = subspace.full_many(x), _full_rates(xd), _full_rates(xdd)
+            q[mask], qd[mask], qdd[mask] = subspace.full_many(x), subspace.full_rates(xd), subspace.full_rates(xdd)
             piece[mask] = 1 + transit.piece_of(times[mask] - t0)
         else:
             q[mask], qd[mask], qdd[mask] = lines[kind].states(times[mask] - t0)
@@ -196,13 +199,6 @@ def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedT
     qd[tail] = 0.0
     qdd[tail] = 0.0
     return times, q, qd, qdd, piece, tuple(parts)
-
-
-def _full_rates(xd: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(xd), 6))
-    out[:, list(FREE_JOINTS)] = xd
-    out[:, 4] = -xd[:, 1] - xd[:, 2]
-    return out
 
 
 def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,

@@ -18,6 +18,7 @@ import numpy as np
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
+from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
@@ -95,8 +96,4 @@ def _dense_transit(subspace: LevelSubspace, timed: TimedMotion, period: float, m
     first, last = int(math.floor(t0 / period)), min(len(timed.positions) - 1, int(math.ceil(t1 / period)))
     x = subspace.reduced_many(timed.positions[first:last + 1])
     step = max_step - 2.0 * float(np.linalg.norm(acceleration)) * period**2 / 8.0
-    parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(x, axis=0), axis=1) / step).astype(int))
-    interval = np.repeat(np.arange(len(parts)), parts)  # which interval each new point lies in
-    fraction = (np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts) + 1) / parts[interval]
-    points = x[interval] + (x[interval + 1] - x[interval]) * fraction[:, None]
-    return subspace.full_many(np.vstack([x[:1], points]))
+    return subspace.full_many(subdivided(x, step))
