@@ -1,5 +1,6 @@
-"""`make bench`: how fast palplan plans, and how fast the robot then works, against three
-yardsticks: the physical bound (no path between the same rest states can be faster), TOPP-RA's
+"""`make bench`: how fast palplan plans, and how fast the robot then works, against four
+yardsticks: the physical bound (no path between the same rest states can be faster), the same
+bound with A1 still on the vertical lines (bounds.py), TOPP-RA's
 second-order optimum along the same paths (path_bound.py) and the report's controller on the same
 poses. For the default cell and a long job of several pallets; prints a table and writes
 out/bench.json."""
@@ -13,40 +14,15 @@ import statistics
 import time
 from pathlib import Path
 
-from ruckig import InputParameter, Result, Ruckig, Trajectory
-
 from palplan import __version__
 from palplan.baseline import run_report_controller
+from palplan.bounds import line_aware_bound, physical_bound
 from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
 from palplan.export.atomic import write_files_atomically
 from palplan.export.bundle import plan_files
 from palplan.path_bound import path_bound
 from palplan.pipeline import PlanResult, plan
-
-
-def single_joint_time(distance: float, v: float, a: float, j: float) -> float:
-    """Time-optimal rest-to-rest time of one joint under its velocity, acceleration, jerk limits."""
-    if abs(distance) < 1e-12:
-        return 0.0
-    otg, inp, traj = Ruckig(1), InputParameter(1), Trajectory(1)
-    inp.current_position, inp.target_position = [0.0], [abs(distance)]
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
-    if otg.calculate(inp, traj) != Result.Working:
-        raise RuntimeError("ruckig failed on a rest-to-rest bound")
-    return float(traj.duration)
-
-
-def physical_bound(result: PlanResult) -> dict:
-    robot = result.robot
-    motions = []
-    for motion in result.motions:
-        delta = motion.end.q - motion.start.q
-        times = [single_joint_time(d, robot.velocity_limit[i], robot.acceleration_limit[i], robot.jerk_limit[i])
-                 for i, d in enumerate(delta)]
-        motions.append(max(times))
-    dwells = sum(1 for m in result.motions if m.end.kind in ("grasp", "release")) * result.cell.motion.dwell
-    return {"motions_s": motions, "dwells_s": dwells, "total_s": float(sum(motions) + dwells)}
 
 
 def report_controller(result: PlanResult) -> dict:
@@ -101,7 +77,8 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
     queries = [r["transit_queries_s"] for r in runs]
     duration = result.trajectory.duration
     boxes = result.summary()["boxes_placed"]
-    bound = physical_bound(result)
+    bound = physical_bound(result.robot, result.cell, result.motions)
+    with_lines = line_aware_bound(result.robot, result.cell, result.motions)
     along = path_bound(result.robot, result.cell, result.trajectory)
     controller = report_controller(result)
     return {
@@ -114,6 +91,8 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
         "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
         "physical_bound_s": bound["total_s"], "ratio_to_bound": duration / bound["total_s"],
+        "line_aware_bound_s": with_lines["total_s"], "ratio_to_line_aware_bound": duration / with_lines["total_s"],
+        "line_aware_bound_lines_s": with_lines["lines_s"],
         "topp_ra_on_the_same_paths_s": along["total_s"], "ratio_to_topp_ra": duration / along["total_s"],
         "report_controller": controller,
         "speedup_vs_report_controller": controller["total_s"] / duration,
@@ -137,6 +116,9 @@ def print_job(name: str, figures: dict) -> None:
           f"{figures['boxes_per_hour']:.0f} boxes per hour")
     print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
           f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
+    print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 still on the vertical lines, "
+          f"{figures['line_aware_bound_lines_s']:.2f} s of lines; "
+          f"palplan = {figures['ratio_to_line_aware_bound']:.2f} x)")
     print(f"  TOPP-RA on the same paths {figures['topp_ra_on_the_same_paths_s']:.2f} s "
           f"(second order, no jerk limit; palplan = {figures['ratio_to_topp_ra']:.2f} x)")
     controller = figures["report_controller"]

@@ -1,11 +1,14 @@
-"""The benchmark's two baselines, checked against what can be computed by hand."""
+"""The benchmark's bounds and baselines, checked against what can be computed by hand."""
 
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 from palplan.baseline import run_report_controller
-from palplan.bench import single_joint_time
+from palplan.bounds import free_end_time, single_joint_time
 from palplan.geometry import translate
 from palplan.robot.kinematics import tool_pose
 
@@ -17,6 +20,36 @@ def test_single_joint_bound_matches_the_closed_form():
     d, j = 1e-4, 100.0
     assert abs(single_joint_time(d, 4.0, 10.0, j) - 4 * (d / (2 * j)) ** (1 / 3)) < 1e-9
     assert single_joint_time(0.0, 1.0, 1.0, 1.0) == 0.0
+
+
+def test_free_end_bound_matches_the_closed_form():
+    # within the jerk ramp: d = j t^3 / 6
+    assert abs(free_end_time(1e-4, 10.0, 10.0, 100.0) - (6e-4 / 100.0) ** (1 / 3)) < 1e-9
+    # ramp to a, then constant a: d = j r^3/6 + v_r s + a s^2/2 with r = a/j, v_r = a^2/(2j)
+    a, j, r = 5.0, 50.0, 0.1
+    s = 0.2
+    d = j * r**3 / 6 + (a * a / (2 * j)) * s + a * s * s / 2
+    assert abs(free_end_time(d, 1e9, a, j) - (r + s)) < 1e-9
+    # at speed v for long: the time is dominated by d / v
+    assert abs(free_end_time(100.0, 1.0, 10.0, 100.0) - 100.0) < 0.1
+    assert free_end_time(0.0, 1.0, 1.0, 1.0) == 0.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(1e-3, 2.0), st.floats(0.0, 1.0), st.floats(-1.0, 1.0))
+def test_no_jerk_limited_law_from_rest_beats_the_free_end_bound(distance, speed, acceleration):
+    """Ruckig's time-optimal law from rest to any reachable end state takes at least the bound."""
+    v, a, j = 3.0, 10.0, 100.0
+    otg, inp, traj = Ruckig(1), InputParameter(1), Trajectory(1)
+    inp.current_position, inp.target_position = [0.0], [distance]
+    inp.target_velocity, inp.target_acceleration = [speed * v], [acceleration * a]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    try:
+        if otg.calculate(inp, traj) != Result.Working:
+            return
+    except Exception:  # an end state Ruckig cannot reach within the limits
+        return
+    assert traj.duration >= free_end_time(distance, v, a, j) - 1e-9
 
 
 def test_report_controller_reaches_a_pose_within_speed_limits(robot, cell):

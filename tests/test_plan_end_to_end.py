@@ -112,6 +112,13 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tm
         first = motions[m.reuses]
         assert np.array_equal(m.transit, first.transit)
         assert m.start.kind == first.start.kind and m.end.kind == first.end.kind
+    # no motion beats its line-aware bound (A1 still on the vertical lines)
+    from palplan.bounds import motion_bound
+
+    for i, m in enumerate(motions):
+        spans = [s for s in result.trajectory.segments if s.motion == i and s.kind != "dwell"]
+        took = spans[-1].end - spans[0].start
+        assert took >= motion_bound(result.robot, cell, m)["total_s"] - 1e-9, m.label
     # the pallet is empty again once box 7 is held; box 7 goes where box 1 went
     tasks = box_tasks(cell, 2)
     states = box_states(result.trajectory.box, tasks)

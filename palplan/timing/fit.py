@@ -218,9 +218,11 @@ def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, 
             at = np.arange(len(values))
         for index in np.flatnonzero(values > 1.0):
             excess = values[index] / margin
-            if whole or name == "box jerk":
+            if whole:
                 k = excess ** (1.0 / order)
                 wanted = np.array([k, k * k, k**3])
+            elif name == "box jerk":
+                wanted = np.array([1.0, 1.0, excess])
             elif name == "box acceleration":
                 wanted = np.array([np.sqrt(excess), excess, 1.0])
             else:
