@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from palplan.timing.joins import JointBounds, State, join_vias, via_velocities
 from palplan.timing.line import LineBounds, line_law, line_shape, reachable_speed
+from palplan.timing.sampled import states_at
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
 H = 0.004
@@ -129,3 +130,27 @@ def test_joins_through_moving_vias_keep_every_joint_limit(raw, fraction):
     for i in range(1, len(transit.pieces)):
         _, v, _ = transit.pieces[i].at_time(0.0)
         assert np.allclose(v, velocities[i], atol=1e-9)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(1, 4), st.integers(0, 2**32 - 1), st.sampled_from(["phase", "time", "none"]))
+def test_vectorised_sampling_matches_ruckigs_own_evaluation(dofs, seed, sync):
+    """states_at reads Ruckig's profiles (brake pre-phase included: start speeds over the limit)
+    and must give what Trajectory.at_time gives, before, inside and past the end."""
+    rng = np.random.default_rng(seed)
+    otg, inp, trajectory = Ruckig(dofs), InputParameter(dofs), Trajectory(dofs)
+    inp.current_position, inp.target_position = rng.uniform(-1, 1, dofs).tolist(), rng.uniform(-1, 1, dofs).tolist()
+    inp.current_velocity, inp.target_velocity = rng.uniform(-3, 3, dofs).tolist(), rng.uniform(-1, 1, dofs).tolist()
+    inp.current_acceleration = rng.uniform(-5, 5, dofs).tolist()
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [2.0] * dofs, [10.0] * dofs, [100.0] * dofs
+    inp.synchronization = {"phase": Synchronization.Phase, "time": Synchronization.Time,
+                           "none": Synchronization.No}[sync]
+    try:
+        if otg.calculate(inp, trajectory) != Result.Working:
+            return
+    except Exception:  # no synchronised profile for this draw
+        return
+    times = np.linspace(0.0, 1.1 * trajectory.duration, 257)
+    expected = np.array([trajectory.at_time(float(t)) for t in times])
+    got = np.stack(states_at(trajectory, times), axis=1)
+    assert np.max(np.abs(got - expected)) < 1e-12

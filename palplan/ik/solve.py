@@ -9,7 +9,7 @@ import numpy as np
 
 from palplan.cellfile.schema import IKSettings
 from palplan.geometry import rotation_angle
-from palplan.ik.task import control_step
+from palplan.ik.task import control_steps
 from palplan.robot.kinematics import tool_pose, tool_pose_and_jacobian
 from palplan.robot.model import RobotModel
 
@@ -27,36 +27,56 @@ class IKResult:
 
 def iterate_to_pose(robot: RobotModel, target: np.ndarray, seed: np.ndarray, settings: IKSettings,
                     lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> IKResult:
-    """Run the report's controller from `seed` until every |r_i| < converged_residual.
+    """Run the report's controller from `seed` until every |r_i| < converged_residual."""
+    return iterate_many(robot, [target], [seed], settings, lower, upper)[0]
+
+
+def iterate_many(robot: RobotModel, targets: list[np.ndarray], seeds: list[np.ndarray], settings: IKSettings,
+                 lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> list[IKResult]:
+    """Run the report's controller from each seed towards its target, every run on its own (its own
+    stop), in lockstep: one set of array operations per step serves all runs still going.
 
     Joint positions are clipped to [lower, upper] at every step, as the report's saturator does.
     """
     lower = robot.lower if lower is None else lower
     upper = robot.upper if upper is None else upper
-    q = np.clip(np.asarray(seed, dtype=float), lower, upper)
-    iterations = 0
-    converged = False
-    best, best_at = math.inf, 0
-    while iterations < settings.max_iterations:
-        iterations += 1
-        pose, jacobian = tool_pose_and_jacobian(robot, q)
-        u, residual = control_step(pose, target, jacobian, settings.gain, settings.tolerance, settings.damping)
-        worst = float(np.max(np.abs(residual)))
-        if worst < settings.converged_residual:
-            converged = True
+    goal = np.array(targets, dtype=float)
+    q = np.clip(np.array(seeds, dtype=float), lower, upper)
+    runs = len(q)
+    iterations = np.zeros(runs, dtype=int)
+    converged = np.zeros(runs, dtype=bool)
+    best, best_at = np.full(runs, math.inf), np.zeros(runs, dtype=int)
+    going = np.arange(runs)
+    for _ in range(settings.max_iterations):
+        if len(going) == 0:
             break
-        if worst < 0.99 * best:
-            best, best_at = worst, iterations
-        elif iterations - best_at >= _STALL_ITERATIONS:
-            break  # no progress for a while: stuck at a joint limit or circling, not converging
-        q = np.minimum(np.maximum(q + settings.step * u, lower), upper)  # np.clip, quicker
-    pose = tool_pose(robot, q)
-    position_error = float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))
-    orientation_error = rotation_angle(pose[:3, :3], target[:3, :3])
-    converged = converged or (position_error < settings.position_tolerance
-                              and orientation_error < settings.orientation_tolerance)
-    return IKResult(q=q, converged=converged, iterations=iterations,
-                    position_error=position_error, orientation_error=orientation_error)
+        iterations[going] += 1
+        poses, jacobians = np.empty((len(going), 4, 4)), np.empty((len(going), 6, 6))
+        for k, i in enumerate(going):
+            poses[k], jacobians[k] = tool_pose_and_jacobian(robot, q[i])
+        u, residual = control_steps(poses, goal[going], jacobians, settings.gain, settings.tolerance,
+                                    settings.damping)
+        worst = np.max(np.abs(residual), axis=1)
+        done = worst < settings.converged_residual
+        converged[going[done]] = True
+        gained = worst < 0.99 * best[going]
+        best[going[gained]] = worst[gained]
+        best_at[going[gained]] = iterations[going[gained]]
+        # no progress for a while: stuck at a joint limit or circling, not converging
+        stalled = ~gained & (iterations[going] - best_at[going] >= _STALL_ITERATIONS)
+        moving = ~(done | stalled)
+        going, u = going[moving], u[moving]
+        q[going] = np.minimum(np.maximum(q[going] + settings.step * u, lower), upper)  # np.clip, quicker
+    results = []
+    for i in range(runs):
+        pose = tool_pose(robot, q[i])
+        position_error = float(np.linalg.norm(pose[:3, 3] - goal[i, :3, 3]))
+        orientation_error = rotation_angle(pose[:3, :3], goal[i, :3, :3])
+        ok = bool(converged[i]) or (position_error < settings.position_tolerance
+                                    and orientation_error < settings.orientation_tolerance)
+        results.append(IKResult(q=q[i].copy(), converged=ok, iterations=int(iterations[i]),
+                                position_error=position_error, orientation_error=orientation_error))
+    return results
 
 
 def accepts(result: IKResult, settings: IKSettings) -> bool:
@@ -93,14 +113,15 @@ def solve_ik(robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray,
     """
     lower = robot.lower if lower is None else lower
     upper = robot.upper if upper is None else upper
+    runs = [(target, seed) for target in targets
+            for seed in seed_configurations(robot, target, previous, lower, upper)]
+    results = iterate_many(robot, [t for t, _ in runs], [s for _, s in runs], settings, lower, upper)
     found: list[IKResult] = []
-    for target in targets:
-        for seed in seed_configurations(robot, target, previous, lower, upper):
-            result = iterate_to_pose(robot, target, seed, settings, lower, upper)
-            if accepts(result, settings):
-                for candidate in _turn_equivalents(result, lower, upper):
-                    if not any(np.max(np.abs(candidate.q - f.q)) < 1e-6 for f in found):
-                        found.append(candidate)
+    for result in results:
+        if accepts(result, settings):
+            for candidate in _turn_equivalents(result, lower, upper):
+                if not any(np.max(np.abs(candidate.q - f.q)) < 1e-6 for f in found):
+                    found.append(candidate)
     found.sort(key=lambda r: _cost(r.q, previous, weights, lower, upper))
     return found
 

@@ -18,23 +18,32 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def task_residual(pose: np.ndarray, target: np.ndarray) -> np.ndarray:
-    residual = np.empty(6)
-    residual[:3] = pose[:3, 3] - target[:3, 3]
-    residual[3:] = 1.0 - np.einsum("ij,ij->j", target[:3, :3], pose[:3, :3])
+    return task_residuals(pose[None], target[None])[0]
+
+
+def task_residuals(poses: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """r for (S, 4, 4) poses and targets at once: (S, 6)."""
+    residual = np.empty((len(poses), 6))
+    residual[:, :3] = poses[:, :3, 3] - targets[:, :3, 3]
+    residual[:, 3:] = 1.0 - np.einsum("sij,sij->sj", targets[:, :3, :3], poses[:, :3, :3])
     return residual
 
 
 def task_jacobian(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
-    """Rows x_d^T S(x_e) J_w for the orientation: x_d . (x_e x w) = (x_d x x_e) . w, all three at once."""
-    j_r = np.empty((6, jacobian.shape[1]))
-    j_r[:3] = jacobian[:3]
-    d, e = target[:3, :3], pose[:3, :3]
-    # row k is x_d,k x x_e,k, written out: np.cross costs 40 us per call here
-    crossed = np.empty((3, 3))
-    crossed[:, 0] = d[1] * e[2] - d[2] * e[1]
-    crossed[:, 1] = d[2] * e[0] - d[0] * e[2]
-    crossed[:, 2] = d[0] * e[1] - d[1] * e[0]
-    j_r[3:] = crossed @ jacobian[3:]
+    return task_jacobians(pose[None], target[None], jacobian[None])[0]
+
+
+def task_jacobians(poses: np.ndarray, targets: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
+    """J_r for (S, ...) at once. Rows x_d^T S(x_e) J_w for the orientation: x_d . (x_e x w) =
+    (x_d x x_e) . w, all three at once; the cross products written out (np.cross is slow here)."""
+    j_r = np.empty((len(poses), 6, jacobians.shape[2]))
+    j_r[:, :3] = jacobians[:, :3]
+    d, e = targets[:, :3, :3], poses[:, :3, :3]
+    crossed = np.empty((len(poses), 3, 3))  # row k: x_d,k x x_e,k
+    crossed[:, :, 0] = d[:, 1] * e[:, 2] - d[:, 2] * e[:, 1]
+    crossed[:, :, 1] = d[:, 2] * e[:, 0] - d[:, 0] * e[:, 2]
+    crossed[:, :, 2] = d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0]
+    j_r[:, 3:] = crossed @ jacobians[:, 3:]
     return j_r
 
 
@@ -49,16 +58,17 @@ def damped_pinv(matrix: np.ndarray, damping: float) -> np.ndarray:
     return matrix.T @ np.linalg.solve(matrix @ matrix.T + damping * np.eye(rows), np.eye(rows))
 
 
-def control_step(pose: np.ndarray, target: np.ndarray, jacobian: np.ndarray, gain: float,
-                 tolerance: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
-    """Joint velocity u of the controller and the residual it was computed from."""
-    residual = task_residual(pose, target)
-    j_r = task_jacobian(pose, target, jacobian)
+def control_steps(poses: np.ndarray, targets: np.ndarray, jacobians: np.ndarray, gain: float,
+                  tolerance: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint velocities u (S, 6) of the controller for S runs at once, and the residuals (S, 6)."""
+    residual = task_residuals(poses, targets)
+    j_r = task_jacobians(poses, targets, jacobians)
     # The orientation rows vanish at the solution (1 - cos is flat there), so a fixed damping
     # stalls the iteration short of the pose (the report's ~0.8 deg). Scaling the damping with
     # the residual keeps the report's behaviour far away and lets it converge near the pose.
-    scale = min(1.0, float(np.max(np.abs(residual))) / tolerance)
+    scale = np.minimum(1.0, np.max(np.abs(residual), axis=1) / tolerance)
     f = control_function(residual, gain, tolerance)
     # J^T (J J^T + lambda I)^-1 f, solved rather than inverted
-    u = j_r.T @ np.linalg.solve(j_r @ j_r.T + (damping * scale) * _EYE6, f)
+    gram = j_r @ np.swapaxes(j_r, 1, 2) + (damping * scale)[:, None, None] * _EYE6
+    u = np.einsum("sji,sj->si", j_r, np.linalg.solve(gram, f[:, :, None])[:, :, 0])
     return u, residual

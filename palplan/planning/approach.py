@@ -9,7 +9,7 @@ import numpy as np
 from palplan.cellfile.schema import IKSettings
 from palplan.errors import UnreachableError
 from palplan.geometry import translate
-from palplan.ik.solve import accepts, iterate_to_pose
+from palplan.ik.solve import accepts, iterate_many
 from palplan.planning.subspace import LevelSubspace
 from palplan.robot.model import RobotModel
 
@@ -25,16 +25,18 @@ def line_heights(rule: float, total: float, spacing: float) -> np.ndarray:
 
 def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray, rest_pose: np.ndarray,
                   heights: np.ndarray, settings: IKSettings, label: str, cell_path: str) -> np.ndarray:
-    """(N, 6) configurations from the rest pose straight up through `heights`, bottom first."""
-    points = [subspace.project(rest_q)]
-    q = points[0]
-    for height in heights[1:]:
-        target = translate(rest_pose, np.array([0.0, 0.0, float(height)]))
-        result = iterate_to_pose(robot, target, q, settings)
+    """(N, 6) configurations from the rest pose straight up through `heights`, bottom first.
+
+    Every point is solved from the rest configuration, all in one lockstep run: a few centimetres
+    from the rest pose the controller stays on the rest configuration's branch."""
+    start = subspace.project(rest_q)
+    targets = [translate(rest_pose, np.array([0.0, 0.0, float(h)])) for h in heights[1:]]
+    results = iterate_many(robot, targets, [start] * len(targets), settings)
+    points = [start]
+    for height, result in zip(heights[1:], results):
         if not accepts(result, settings):
             raise UnreachableError(cell_path, [f"{label}: the vertical line is unreachable "
                                                f"{height:.3f} m above the rest pose "
                                                f"(IK residual {result.position_error:.2e} m)"])
-        q = subspace.project(result.q)
-        points.append(q)
+        points.append(subspace.project(result.q))
     return np.array(points)

@@ -102,6 +102,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     placed: list[int] = []
     motions: list[MotionPath] = []
     seen: dict[tuple, int] = {}
+    lines: dict[bytes, VerticalLine] = {}  # by rest state: one motion's approach is the next one's retreat
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
         held = start.box if start.kind == "grasp" else None
         waiting = end.box if end.kind == "grasp" else None
@@ -124,7 +125,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         else:
             seen[key] = index
             motion = _plan_motion(cell, robot, subspace, world, start, end, held, scenes, heights, max_step,
-                                  index, label)
+                                  index, label, lines)
         motions.append(motion)
         if end.kind == "release":
             placed.append(end.box)
@@ -133,15 +134,18 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
 
 def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, start: RestState,
                  end: RestState, held: int | None, scenes: dict[str, Scene], heights: np.ndarray,
-                 max_step: float, index: int, label: str) -> MotionPath:
+                 max_step: float, index: int, label: str, lines: dict[bytes, VerticalLine]) -> MotionPath:
     """The vertical lines at both ends and a planned transit between their tops."""
-    retreat = approach = None
-    if start.kind != "home":
-        retreat = VerticalLine(heights, vertical_line(robot, subspace, start.q, start.tool_pose, heights,
-                                                      cell.ik, f"{label} retreat", cell.path))
-    if end.kind != "home":
-        approach = VerticalLine(heights, vertical_line(robot, subspace, end.q, end.tool_pose, heights,
-                                                       cell.ik, f"{label} approach", cell.path))
+
+    def line(state: RestState, name: str) -> VerticalLine:
+        key = state.q.tobytes() + state.tool_pose.tobytes()
+        if key not in lines:
+            lines[key] = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose, heights,
+                                                             cell.ik, f"{label} {name}", cell.path))
+        return lines[key]
+
+    retreat = line(start, "retreat") if start.kind != "home" else None
+    approach = line(end, "approach") if end.kind != "home" else None
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(scenes["transit"])

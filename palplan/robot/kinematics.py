@@ -42,7 +42,13 @@ def tool_acceleration(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.
 
 def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
     """(N, 3) tool positions for (N, 6) configurations."""
-    return np.array([tool_pose(robot, q)[:3, 3] for q in qs])
+    out = np.empty((len(qs), 3))
+    model, data, frame = robot.model, robot.data, robot.tool_frame_id
+    for k, q in enumerate(np.asarray(qs, dtype=float)):
+        # joints, then the one frame: a third of the cost of every frame's placement and a 4x4 copy
+        pin.forwardKinematics(model, data, q)
+        out[k] = pin.updateFramePlacement(model, data, frame).translation
+    return out + robot.base_translation
 
 
 def link_poses(robot: RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:

@@ -15,6 +15,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
 from palplan.errors import RetimingError
+from palplan.timing.sampled import states_at
 
 
 @dataclass(frozen=True)
@@ -46,9 +47,13 @@ class JoinedTransit:
 
     def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.clip(t, 0.0, self.duration)
-        which = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
-        out = np.array([self.pieces[i].at_time(float(x - self.starts[i])) for i, x in zip(which, t)])
-        return out[:, 0], out[:, 1], out[:, 2]
+        which = self.piece_of(t)
+        dofs = self.pieces[0].degrees_of_freedom
+        x, xd, xdd = (np.empty((len(t), dofs)) for _ in range(3))
+        for i in np.unique(which):
+            mask = which == i
+            x[mask], xd[mask], xdd[mask] = states_at(self.pieces[i], t[mask] - self.starts[i])
+        return x, xd, xdd
 
     def piece_of(self, t: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)

@@ -15,6 +15,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization,
 from scipy.interpolate import CubicSpline
 
 from palplan.errors import RetimingError
+from palplan.timing.sampled import states_at
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,8 @@ class LineLaw:
         """q, q', q'' at times t (0 = start of this piece)."""
         t = np.clip(t, 0.0, self.duration)
         local = self.duration - t if self.reversed else t
-        hs = np.array([self.trajectory.at_time(float(x)) for x in local])[:, :, 0]  # (K, 3): h, h', h''
-        h, hd, hdd = np.clip(hs[:, 0], 0.0, self.length), hs[:, 1], hs[:, 2]
+        h, hd, hdd = (x[:, 0] for x in states_at(self.trajectory, local))
+        h = np.clip(h, 0.0, self.length)
         q_h, q_hh = self.shape(h, 1), self.shape(h, 2)
         sign = -1.0 if self.reversed else 1.0
         return (self.shape(h), sign * q_h * hd[:, None], q_hh * (hd * hd)[:, None] + q_h * hdd[:, None])
