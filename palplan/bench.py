@@ -20,9 +20,9 @@ from palplan.bounds import line_aware_bound, physical_bound
 from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
 from palplan.export.atomic import write_files_atomically
-from palplan.export.bundle import plan_files
+from palplan.export.bundle import planned_files
 from palplan.path_bound import path_bound
-from palplan.pipeline import PlanResult, plan
+from palplan.pipeline import PlanResult
 
 
 def report_controller(result: PlanResult) -> dict:
@@ -54,17 +54,20 @@ def one_run(cell: str, pallets: int) -> dict:
         entry[0].valid = counting(name)
     began = time.perf_counter()
     try:
-        result = plan(cell, pallets)
-        files = plan_files(result, __version__)
+        result, files = planned_files(cell, pallets, __version__)
     finally:
         for name, entry in counters.items():
             entry[0].valid = originals[name]
     wall = time.perf_counter() - began
+    # up to the checked and exported trajectory: all but the plots the parent draws or waits for
+    # once its export is done
+    stages = result.stage_seconds
+    exported = wall - stages.get("plots (this core, after export)", stages.get("plots", 0.0))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
     checks = {name: {"count": entry[1], "mean_us": entry[2] / entry[1] * 1e6 if entry[1] else 0.0}
               for name, entry in counters.items()}
     ompl = sum(m.plan_stats.get("time_s", 0.0) for m in result.motions)
-    return {"result": result, "wall_s": wall, "checks": checks, "peak_bytes": peak,
+    return {"result": result, "wall_s": wall, "wall_to_export_s": exported, "checks": checks, "peak_bytes": peak,
             "transit_queries_s": ompl, "bytes": sum(len(v) for v in files.values())}
 
 
@@ -72,6 +75,7 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
     runs = [one_run(cell, pallets) for _ in range(repeat)]
     result: PlanResult = runs[0]["result"]
     walls = [r["wall_s"] for r in runs]
+    to_export = [r["wall_to_export_s"] for r in runs]
     stages = {k: statistics.median(r["result"].stage_seconds.get(k, 0.0) for r in runs)
               for k in result.stage_seconds}
     queries = [r["transit_queries_s"] for r in runs]
@@ -84,6 +88,7 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
     return {
         "pallets": pallets, "boxes": boxes, "repetitions": repeat,
         "wall_s": {"median": statistics.median(walls), "min": min(walls), "max": max(walls)},
+        "wall_to_export_s": {"median": statistics.median(to_export), "min": min(to_export), "max": max(to_export)},
         "stage_wall_s_median": stages,
         "transit_queries_s_median": statistics.median(queries),
         "motions": len(result.motions), "motions_reused": sum(m.reuses is not None for m in result.motions),
@@ -106,6 +111,9 @@ def print_job(name: str, figures: dict) -> None:
           f"({figures['motions_reused']} reused), {figures['repetitions']} runs")
     print(f"  wall time, export and plots included  median {wall['median']:.2f} s "
           f"(min {wall['min']:.2f}, max {wall['max']:.2f})")
+    upto = figures["wall_to_export_s"]
+    print(f"  wall time to the checked, exported trajectory (all but the plots)  median {upto['median']:.2f} s "
+          f"(min {upto['min']:.2f}, max {upto['max']:.2f})")
     for stage, seconds in figures["stage_wall_s_median"].items():
         print(f"    {stage:18} {seconds:8.3f} s")
     print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s")

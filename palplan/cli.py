@@ -54,15 +54,13 @@ def _file_command(sub, name: str, help_text: str, out_help: str, out_required: b
 
 def _plan(args: argparse.Namespace) -> int:
     from palplan.export.atomic import write_files_atomically
-    from palplan.export.bundle import plan_files
-    from palplan.pipeline import plan
+    from palplan.export.bundle import planned_files
 
     began = time.perf_counter()
-    result = plan(args.cell, args.pallets)
+    result, files = planned_files(args.cell, args.pallets, __version__)
     traj = result.trajectory
     summary = result.summary()
     target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
-    files = plan_files(result, __version__)
     started = time.perf_counter()
     write_files_atomically(target, files)
     result.stage_seconds["writing"] = time.perf_counter() - started
@@ -76,8 +74,8 @@ def _plan(args: argparse.Namespace) -> int:
         print("    " + check.line())
     print("  wall time per stage:")
     for stage, seconds in result.stage_seconds.items():
-        print(f"    {stage:16} {seconds:8.3f} s")
-    print(f"    {'total':16} {time.perf_counter() - began:8.3f} s")
+        print(f"    {stage:32} {seconds:8.3f} s")
+    print(f"    {'total':32} {time.perf_counter() - began:8.3f} s")
     return 0
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,8 +55,11 @@ class _Stopwatch:
         return result
 
 
-def plan(cell_path: str, pallets: int = 1) -> PlanResult:
+def plan(cell_path: str, pallets: int = 1,
+         on_assembled: Callable[[Cell, RobotModel, Trajectory], None] | None = None) -> PlanResult:
     """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
+    on_assembled is called with the trajectory before it is checked (work that can start on it,
+    such as drawing plots, whose result is used only if the checks pass).
     Raises CellError, UnreachableError, PlanningError or RetimingError."""
     watch = _Stopwatch()
     cell = watch.run("cell", load_cell, cell_path)
@@ -78,6 +82,8 @@ def plan(cell_path: str, pallets: int = 1) -> PlanResult:
                                world.path_checker(m.scenes["transit"]).states_free, max_step))
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
+    if on_assembled is not None:
+        on_assembled(cell, robot, trajectory)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
     failed = [c for c in checks if not c.ok]
     if failed:

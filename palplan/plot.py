@@ -110,21 +110,34 @@ def _timeline_figure(traj: Trajectory, segments: list[tuple]) -> bytes:
     return _png(figure)
 
 
+PLOT_NAMES = ("joint_positions.png", "joint_velocities.png", "joint_accelerations.png", "joint_jerks.png",
+              "box.png", "timeline.png")
+
+
+def draw_plot(name: str, traj: Trajectory, robot: RobotModel, cell: Cell, segments: list[tuple]) -> bytes:
+    """One of PLOT_NAMES as PNG bytes."""
+    if name == "joint_positions.png":
+        return _joint_figure(traj, robot, traj.positions, traj.times, robot.lower, robot.upper,
+                             "Joint positions", "rad")
+    if name == "joint_velocities.png":
+        return _joint_figure(traj, robot, traj.velocities, traj.times, -robot.velocity_limit, robot.velocity_limit,
+                             "Joint velocities", "rad/s")
+    if name == "joint_accelerations.png":
+        return _joint_figure(traj, robot, traj.accelerations, traj.times, -robot.acceleration_limit,
+                             robot.acceleration_limit, "Joint accelerations", "rad/s^2")
+    if name == "joint_jerks.png":
+        h = traj.period
+        jerk = fd_jerk(traj.positions, h)
+        jerk_times = np.concatenate([[traj.times[0] - h / 2], traj.times + h / 2])
+        return _joint_figure(traj, robot, jerk, jerk_times, -robot.jerk_limit, robot.jerk_limit,
+                             "Joint jerks (finite differences of positions)", "rad/s^3")
+    if name == "box.png":
+        return _box_figure(traj, robot, cell)
+    if name == "timeline.png":
+        return _timeline_figure(traj, segments)
+    raise ValueError(f"no plot named {name}")
+
+
 def plot_files(traj: Trajectory, robot: RobotModel, cell: Cell, segments: list[tuple]) -> dict[str, bytes]:
     """PNG name -> bytes."""
-    h = traj.period
-    jerk = fd_jerk(traj.positions, h)
-    jerk_times = np.concatenate([[traj.times[0] - h / 2], traj.times + h / 2])
-    return {
-        "joint_positions.png": _joint_figure(traj, robot, traj.positions, traj.times, robot.lower, robot.upper,
-                                             "Joint positions", "rad"),
-        "joint_velocities.png": _joint_figure(traj, robot, traj.velocities, traj.times, -robot.velocity_limit,
-                                              robot.velocity_limit, "Joint velocities", "rad/s"),
-        "joint_accelerations.png": _joint_figure(traj, robot, traj.accelerations, traj.times,
-                                                 -robot.acceleration_limit, robot.acceleration_limit,
-                                                 "Joint accelerations", "rad/s^2"),
-        "joint_jerks.png": _joint_figure(traj, robot, jerk, jerk_times, -robot.jerk_limit, robot.jerk_limit,
-                                         "Joint jerks (finite differences of positions)", "rad/s^3"),
-        "box.png": _box_figure(traj, robot, cell),
-        "timeline.png": _timeline_figure(traj, segments),
-    }
+    return {name: draw_plot(name, traj, robot, cell, segments) for name in PLOT_NAMES}

@@ -171,3 +171,41 @@ def test_layout_file_names_the_topics():
     assert all(three_d["topics"][t]["visible"] for t in ("/cell/static", "/cell/boxes", "/robot/links"))
     paths = " ".join(p["value"] for p in layout["configById"]["Plot!positions"]["paths"])
     assert "/joint_states" in paths and "/joint_limits" in paths
+
+
+def test_plots_drawn_alongside_are_the_plots_drawn_inline(plan_dir):
+    """The forked child and the parent share the plots between them; the bytes are those of
+    plot_files drawn in one process."""
+    import multiprocessing
+
+    from palplan.export.bundle import BackgroundPlots, plot_segments
+    from palplan.export.json_file import as_exported
+    from palplan.plot import PLOT_NAMES, plot_files
+    from palplan.trajectory.load import load_trajectory_file
+
+    loaded = load_trajectory_file(str(plan_dir / "trajectory.json"))
+    traj = loaded.trajectory
+    shared = BackgroundPlots(loaded.cell, loaded.robot, traj)
+    drawn = shared.result()
+    assert list(drawn) == list(PLOT_NAMES)
+    assert drawn == plot_files(as_exported(traj), loaded.robot, loaded.cell, plot_segments(traj))
+    assert not multiprocessing.active_children()
+
+
+def test_a_failed_plan_leaves_no_plot_process_behind(cell):
+    import multiprocessing
+
+    from palplan.errors import PlanningError
+    from palplan.export.bundle import planned_files
+    from palplan.pipeline import plan
+
+    def failing(cell_path, pallets, on_assembled):
+        def hook(c, robot, traj):
+            on_assembled(c, robot, traj)
+            assert multiprocessing.active_children()  # the plots have started
+            raise PlanningError("the checks failed")  # as plan does after a failed check
+        return plan(cell_path, pallets, on_assembled=hook)
+
+    with pytest.raises(PlanningError):
+        planned_files(cell.path, 1, "test", plan_fn=failing)
+    assert not multiprocessing.active_children()
