@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import time
@@ -33,8 +34,10 @@ def report_controller(result: PlanResult) -> dict:
             "reached_all": run.reached_all, "peak_speed_fraction": run.peak_speed_ratio}
 
 
-def one_run(cell: str, pallets: int) -> dict:
-    """One plan with its export (files built in memory, as `palplan plan` writes them)."""
+def one_run(cell: str, pallets: int, count_checks: bool = False) -> dict:
+    """One plan with its export (files built in memory, as `palplan plan` writes them). With
+    count_checks, every collision check is counted and timed, all in this process (a child's
+    checks could not be counted): a run for the counts, not for the wall time."""
     counters = {"planner": [FastChecker, 0, 0.0], "validator": [SceneChecker, 0, 0.0]}
     originals = {name: entry[0].valid for name, entry in counters.items()}
 
@@ -50,14 +53,18 @@ def one_run(cell: str, pallets: int) -> dict:
                 counters[name][2] += time.perf_counter() - began
         return counted
 
-    for name, entry in counters.items():
-        entry[0].valid = counting(name)
+    if count_checks:
+        os.environ["PALPLAN_WORKERS"] = "1"
+        for name, entry in counters.items():
+            entry[0].valid = counting(name)
     began = time.perf_counter()
     try:
         result, files = planned_files(cell, pallets, __version__)
     finally:
-        for name, entry in counters.items():
-            entry[0].valid = originals[name]
+        if count_checks:
+            del os.environ["PALPLAN_WORKERS"]
+            for name, entry in counters.items():
+                entry[0].valid = originals[name]
     wall = time.perf_counter() - began
     # up to the checked and exported trajectory: all but the plots the parent draws or waits for
     # once its export is done
@@ -73,6 +80,7 @@ def one_run(cell: str, pallets: int) -> dict:
 
 def job_figures(cell: str, pallets: int, repeat: int) -> dict:
     runs = [one_run(cell, pallets) for _ in range(repeat)]
+    counted = one_run(cell, pallets, count_checks=True)
     result: PlanResult = runs[0]["result"]
     walls = [r["wall_s"] for r in runs]
     to_export = [r["wall_to_export_s"] for r in runs]
@@ -92,7 +100,7 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
         "stage_wall_s_median": stages,
         "transit_queries_s_median": statistics.median(queries),
         "motions": len(result.motions), "motions_reused": sum(m.reuses is not None for m in result.motions),
-        "collision_checks": runs[0]["checks"], "peak_memory_mb": max(r["peak_bytes"] for r in runs) / 2**20,
+        "collision_checks": counted["checks"], "peak_memory_mb": max(r["peak_bytes"] for r in runs) / 2**20,
         "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
         "physical_bound_s": bound["total_s"], "ratio_to_bound": duration / bound["total_s"],

@@ -14,6 +14,7 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
 from palplan.errors import PlanningError
+from palplan.parallel import SharedWork
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
 from palplan.robot.model import RobotModel, load_robot
@@ -55,6 +56,20 @@ class _Stopwatch:
         return result
 
 
+def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionPath], world: FastWorld,
+                  max_step: float) -> list[TimedMotion]:
+    """Each motion's time law, the unique ones shared with the other core; a repeated path has
+    the same time law as the first."""
+    unique = [i for i, m in enumerate(motions) if m.reuses is None]
+
+    def time_one(index: int) -> TimedMotion:
+        m = motions[index]
+        return time_motion(robot, cell, subspace, m, world.path_checker(m.scenes["transit"]).states_free, max_step)
+
+    laws = dict(zip(unique, SharedWork(time_one, unique).results()))
+    return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
+
+
 def plan(cell_path: str, pallets: int = 1,
          on_assembled: Callable[[Cell, RobotModel, Trajectory], None] | None = None) -> PlanResult:
     """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
@@ -74,12 +89,7 @@ def plan(cell_path: str, pallets: int = 1,
     radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
-    timed: list[TimedMotion] = []
-    for m in motions:
-        # a repeated path has the same time law
-        timed.append(timed[m.reuses] if m.reuses is not None else
-                     watch.run("timing", time_motion, robot, cell, subspace, m,
-                               world.path_checker(m.scenes["transit"]).states_free, max_step))
+    timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     if on_assembled is not None:

@@ -8,7 +8,6 @@ unless the checks pass (the caller writes the files).
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from collections.abc import Callable
 
@@ -16,6 +15,7 @@ from palplan.cellfile.schema import Cell
 from palplan.export.csv_file import csv_bytes
 from palplan.export.json_file import as_exported, json_bytes, trajectory_document
 from palplan.export.mcap_file import mcap_bytes
+from palplan.parallel import SharedWork
 from palplan.pipeline import PlanResult, plan
 from palplan.plot import PLOT_NAMES, draw_plot, plot_files
 from palplan.replay.page import replay_html
@@ -30,68 +30,23 @@ def plot_segments(traj: Trajectory) -> list[tuple]:
 
 
 class BackgroundPlots:
-    """The plots of one trajectory, drawn by a forked child from the moment it starts; the parent
-    joins in once it is done with its own work (result()), taking the plots not yet begun from the
-    same counter. Inline where fork is not available."""
+    """The plots of one trajectory, begun by a forked child the moment it is made; the parent
+    joins in once it is done with its own work (result())."""
 
     def __init__(self, cell: Cell, robot: RobotModel, traj: Trajectory) -> None:
-        self._job = (as_exported(traj), robot, cell, plot_segments(traj))
-        self.drawing_s = 0.0
-        self._process = None
-        if "fork" not in multiprocessing.get_all_start_methods():
-            return
-        context = multiprocessing.get_context("fork")
-        self._next = context.Value("i", 0)  # index of the next plot to draw, shared, with its lock
-        self._receive, send = context.Pipe(duplex=False)
-        # the child inherits the job with the fork: only the PNG bytes travel back
-        self._process = context.Process(target=self._child, args=(send,), daemon=True)
-        self._process.start()
-        send.close()
+        job = (as_exported(traj), robot, cell, plot_segments(traj))
+        self._work = SharedWork(lambda name: draw_plot(name, *job), PLOT_NAMES)
 
-    def _take(self) -> int | None:
-        with self._next.get_lock():
-            index = self._next.value
-            self._next.value += 1
-        return index if index < len(PLOT_NAMES) else None
-
-    def _draw_taken(self) -> dict[str, bytes]:
-        files = {}
-        while (index := self._take()) is not None:
-            files[PLOT_NAMES[index]] = draw_plot(PLOT_NAMES[index], *self._job)
-        return files
-
-    def _child(self, send) -> None:
-        began = time.perf_counter()
-        try:
-            files = self._draw_taken()
-            send.send((files, time.perf_counter() - began, None))
-        except Exception as exc:  # reported by the parent
-            send.send(({}, 0.0, f"{type(exc).__name__}: {exc}"))
-        finally:
-            send.close()
+    @property
+    def drawing_s(self) -> float:
+        """The child's time on them (it draws on the other core while the parent works)."""
+        return self._work.child_seconds
 
     def result(self) -> dict[str, bytes]:
-        if self._process is None:
-            began = time.perf_counter()
-            files = plot_files(*self._job)
-            self.drawing_s = time.perf_counter() - began
-            return files
-        files = self._draw_taken()
-        try:
-            theirs, self.drawing_s, error = self._receive.recv()
-        except EOFError:
-            raise RuntimeError("the plot process ended without its plots") from None
-        finally:
-            self._process.join()
-        if error is not None:
-            raise RuntimeError(f"drawing the plots failed: {error}")
-        files |= theirs
-        return {name: files[name] for name in PLOT_NAMES}
+        return dict(zip(PLOT_NAMES, self._work.results()))
 
     def cancel(self) -> None:
-        if self._process is not None and self._process.is_alive():
-            self._process.kill()
-            self._process.join()
+        self._work.cancel()
 
 
 def planned_files(cell_path: str, pallets: int, version: str,

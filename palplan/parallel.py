@@ -1,0 +1,90 @@
+"""Independent pieces of work shared between this process and one forked child (the machine's
+other core): both take the next piece from one shared counter, so neither waits while work is
+left. The child inherits everything with the fork; only its results travel back. Where fork is
+not available, or when PALPLAN_WORKERS=1, the parent does all of it. A result depends only on its
+piece, so who did it does not change it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+_ENV = "PALPLAN_WORKERS"
+
+
+def forking() -> bool:
+    return "fork" in multiprocessing.get_all_start_methods() and os.environ.get(_ENV, "2") != "1"
+
+
+class SharedWork:
+    """fn(item) for every item, started at once in a forked child; results() joins in."""
+
+    def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> None:
+        self._fn, self._items = fn, list(items)
+        self.child_seconds = 0.0
+        self._process = None
+        if not forking() or len(self._items) < 2:
+            return
+        context = multiprocessing.get_context("fork")
+        self._next = context.Value("i", 0)  # the next item to take, with its lock
+        self._receive, send = context.Pipe(duplex=False)
+        self._process = context.Process(target=self._child, args=(send,), daemon=True)
+        self._process.start()
+        send.close()
+
+    def _take(self) -> int | None:
+        if self._process is None:
+            raise AssertionError("no shared counter without a child")
+        with self._next.get_lock():
+            index = self._next.value
+            self._next.value += 1
+        return index if index < len(self._items) else None
+
+    def _work(self) -> dict[int, tuple[bool, Any]]:
+        done: dict[int, tuple[bool, Any]] = {}
+        while (index := self._take()) is not None:
+            try:
+                done[index] = (True, self._fn(self._items[index]))
+            except Exception as exc:  # handed to the caller, in item order
+                done[index] = (False, exc)
+        return done
+
+    def _child(self, send) -> None:
+        began = time.perf_counter()
+        try:
+            done = self._work()
+            send.send((done, time.perf_counter() - began))
+        except BaseException as exc:  # e.g. a result that cannot be pickled: the parent redoes the work
+            send.send(({}, f"{type(exc).__name__}: {exc}"))
+        finally:
+            send.close()
+
+    def results(self) -> list[Any]:
+        """Every result in item order; the first failing item's exception is raised."""
+        if self._process is None:
+            return [self._fn(item) for item in self._items]
+        done = self._work()
+        try:
+            theirs, seconds = self._receive.recv()
+        except EOFError:
+            theirs, seconds = {}, 0.0
+        finally:
+            self._process.join()
+        self.child_seconds = seconds if isinstance(seconds, float) else 0.0
+        done |= theirs
+        out = []
+        for index, item in enumerate(self._items):
+            ok, value = done[index] if index in done else (True, self._fn(item))  # lost with a dead child
+            if not ok:
+                raise value
+            out.append(value)
+        return out
+
+    def cancel(self) -> None:
+        if self._process is not None and self._process.is_alive():
+            self._process.kill()
+            self._process.join()

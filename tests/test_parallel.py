@@ -1,0 +1,40 @@
+"""Work shared with a forked child: every result, in order, whoever computed it."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+
+import pytest
+
+from palplan.parallel import SharedWork
+
+
+def test_results_come_back_in_item_order_from_both_processes():
+    pids = SharedWork(lambda i: (i * i, os.getpid()), range(40)).results()
+    assert [value for value, _ in pids] == [i * i for i in range(40)]
+    assert os.getpid() in {pid for _, pid in pids}  # the parent did its share
+    assert not multiprocessing.active_children()
+
+
+def test_the_first_failing_item_raises_in_the_parent():
+    def fn(i):
+        if i in (7, 30):
+            raise ValueError(f"item {i}")
+        return i
+
+    with pytest.raises(ValueError, match="item 7"):
+        SharedWork(fn, range(40)).results()
+
+
+def test_a_result_the_child_cannot_send_back_is_computed_again_here():
+    parent = os.getpid()
+    # a lambda cannot be pickled: whatever the child computed is lost and redone by the parent
+    results = SharedWork(lambda i: (lambda: i) if os.getpid() != parent else i, range(10)).results()
+    assert results == list(range(10))
+
+
+def test_one_worker_when_asked(monkeypatch):
+    monkeypatch.setenv("PALPLAN_WORKERS", "1")
+    pids = SharedWork(lambda i: os.getpid(), range(10)).results()
+    assert set(pids) == {os.getpid()}
