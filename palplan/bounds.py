@@ -14,7 +14,10 @@ The quickest rise over a distance d from rest, any end state, under |v| <= V, |a
 no law's acceleration exceeds min(A, J t), so none is faster than min(V, v_bang(t)) with
 v_bang the speed of that acceleration; the bound is the time that speed needs to cover d. It is
 taken for the tool height (the box's limits, while one is held) and for every joint over its own
-displacement along the line (the joint's limits), and the largest counts.
+displacement along the line (the joint's limits), and the largest counts. With a box held, the
+box moves sideways only between the lines, from rest to rest sideways (its horizontal speed and
+acceleration are zero on a vertical line): the box's own rest-to-rest time over that distance
+counts where it is longer than A1's.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 from palplan.cellfile.schema import Cell
 from palplan.robot.model import RobotModel
 from palplan.types import MotionPath, VerticalLine
+
+_UNLIMITED = 1e3  # m/s: the box has no speed limit of its own
 
 
 def single_joint_time(distance: float, v: float, a: float, j: float) -> float:
@@ -101,14 +106,21 @@ def line_time(robot: RobotModel, cell: Cell, line: VerticalLine, holding: bool) 
 
 
 def motion_bound(robot: RobotModel, cell: Cell, motion: MotionPath) -> dict:
-    """The bound of one motion: its lines' quickest times and A1's rest-to-rest time between them."""
+    """The bound of one motion: its lines' quickest times and, between them, A1's rest-to-rest
+    time or, with a box held, the box's sideways rest-to-rest time if longer."""
     holding = motion.held is not None
     up = line_time(robot, cell, motion.retreat, holding) if motion.retreat is not None else 0.0
     down = line_time(robot, cell, motion.approach, holding) if motion.approach is not None else 0.0
     # A1 stands still on the lines, so it turns between them, from rest to rest
     turn = single_joint_time(float(motion.end.q[0] - motion.start.q[0]), robot.velocity_limit[0],
                              robot.acceleration_limit[0], robot.jerk_limit[0])
-    return {"retreat_s": up, "a1_s": turn, "approach_s": down, "total_s": up + turn + down}
+    if holding:
+        # the box, too, moves sideways only between the lines, from rest to rest sideways: along
+        # that direction its acceleration and jerk are at most the box's limits
+        sideways = float(np.linalg.norm(motion.end.tool_pose[:2, 3] - motion.start.tool_pose[:2, 3]))
+        turn = max(turn, single_joint_time(sideways, _UNLIMITED, cell.motion.box_acceleration_max,
+                                           cell.motion.box_jerk_max))
+    return {"retreat_s": up, "between_lines_s": turn, "approach_s": down, "total_s": up + turn + down}
 
 
 def line_aware_bound(robot: RobotModel, cell: Cell, motions: list[MotionPath]) -> dict:

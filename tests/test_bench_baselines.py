@@ -20,6 +20,13 @@ def test_single_joint_bound_matches_the_closed_form():
     d, j = 1e-4, 100.0
     assert abs(single_joint_time(d, 4.0, 10.0, j) - 4 * (d / (2 * j)) ** (1 / 3)) < 1e-9
     assert single_joint_time(0.0, 1.0, 1.0, 1.0) == 0.0
+    # no speed limit, a reached: d = a (r + s)(2 r + s), r = a / j, t = 2 (2 r + s); the box's
+    # sideways move of motion 2 (pick (0.69, 0.20) to slot (0, 0.45)), by hand: 0.873 s
+    a, j, d = 5.0, 50.0, float(np.hypot(0.69, 0.25))
+    r = a / j
+    s = (-3 * r + np.sqrt(9 * r * r - 4 * (2 * r * r - d / a))) / 2
+    assert abs(single_joint_time(d, 1e3, a, j) - 2 * (2 * r + s)) < 1e-9
+    assert abs(2 * (2 * r + s) - 0.873) < 1e-3
 
 
 def test_free_end_bound_matches_the_closed_form():

@@ -23,6 +23,10 @@ from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
 _MARGIN = 0.98  # aim a little under a limit when stretching a piece
 
+# A candidate law: its transit ("planned" through the vias, "direct" from line top to line top),
+# the speed fractions at the retreat's and the approach's tops, and the via speed fraction.
+Candidate = tuple[str, tuple[float, float], float]
+
 
 @dataclass(frozen=True)
 class TimedMotion:
@@ -33,7 +37,7 @@ class TimedMotion:
     accelerations: np.ndarray
     spans: tuple[tuple[str, float, float], ...]  # (retreat | transit | approach, start s, end s)
     duration: float  # exact end of the motion (s); the last sample is at or after it
-    candidate: tuple[str, float, float]  # transit (planned | direct), line-top and via speed fractions
+    candidate: Candidate
     attempts: int
     peak_ratios: dict[str, float]
 
@@ -91,7 +95,7 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
 
 
 def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                candidate: tuple[str, float, float], setup: CandidateSetup,
+                candidate: Candidate, setup: CandidateSetup,
                 give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer)."""
@@ -121,7 +125,7 @@ def _initial_bounds(setup: CandidateSetup, vias: np.ndarray) -> _Pieces:
     return _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
 
 
-def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: tuple[str, float, float],
+def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: Candidate,
            setup: CandidateSetup, bounds: _Pieces) -> tuple[dict[str, LineLaw], JoinedTransit]:
     """The lines' and the transit's laws under the pieces' bounds."""
     _, top_fraction, via_fraction = candidate
@@ -131,7 +135,8 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
             continue
         line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
         piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
-        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction, name == "approach",
+        fraction = top_fraction[1] if name == "approach" else top_fraction[0]
+        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, fraction, name == "approach",
                             f"{motion.label} {name}")
     start = _top_state(subspace, lines.get("retreat"), motion.start.q)
     end = _top_state(subspace, lines.get("approach"), motion.end.q)
@@ -140,7 +145,7 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
 
 
 def first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                    candidate: tuple[str, float, float], setup: CandidateSetup) -> float:
+                    candidate: Candidate, setup: CandidateSetup) -> float:
     """The candidate's duration before any piece is slowed: a lower bound on its final one."""
     lines, transit = _build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias))
     return transit.duration + sum(line.duration for line in lines.values())
@@ -168,7 +173,7 @@ def _top_state(subspace: LevelSubspace, line: LineLaw | None, rest: np.ndarray) 
 def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
     """Samples at k h of retreat, transit, approach; the piece of each sample (0 retreat, 1.. the
     transit pieces, then the approach) and the time span of each part."""
-    parts: list[tuple[str, float, float]] = []
+    parts: list[Candidate] = []
     clock = 0.0
     if "retreat" in lines:
         parts.append(("retreat", clock, clock + lines["retreat"].duration))

@@ -39,15 +39,17 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
     planned = motion.transit
     setup = setup_candidates(robot, cell, motion)
-    best, plain_transit = fit_limits(robot, cell, subspace, motion, planned, ("planned", 0.0, 0.0), setup)
+    best, plain_transit = fit_limits(robot, cell, subspace, motion, planned, ("planned", (0.0, 0.0), 0.0), setup)
     deviation = _polyline_deviation(plain_transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
                             f"polyline by {deviation:.2e} rad")
-    options = [("planned", planned, top, via) for top in cell.timing.line_top_fractions
+    # each line's top speed chosen on its own: a slow approach often pays after a quick retreat
+    tops = [(up, down) for up in cell.timing.line_top_fractions for down in cell.timing.line_top_fractions]
+    options = [("planned", planned, top, via) for top in tops
                for via in cell.timing.via_fractions]
     if len(planned) > 2:
-        options += [("direct", planned[[0, -1]], top, 0.0) for top in cell.timing.line_top_fractions]
+        options += [("direct", planned[[0, -1]], top, 0.0) for top in tops]
     # quickest first by the duration before any slowing (a lower bound): once that is no quicker
     # than the best law found, no later candidate can be
     ranked = []
