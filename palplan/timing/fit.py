@@ -217,23 +217,24 @@ def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, 
     factors = np.ones((count, 3))  # divisors of speed, acceleration, jerk
     for name, values in ratios.items():
         order = _ORDER[name]
-        if len(values) == len(times) + 1:  # jerk: between samples k-1 and k
-            at = np.clip(np.arange(len(values)) - 1, 0, len(times) - 1)
-        else:
-            at = np.arange(len(values))
-        for index in np.flatnonzero(values > 1.0):
-            excess = values[index] / margin
+        over = np.flatnonzero(values > 1.0)
+        if len(over) == 0:
+            continue
+        # jerk values sit between samples k-1 and k: charged to sample k-1
+        at = np.clip(over - 1, 0, len(times) - 1) if len(values) == len(times) + 1 else over
+        excess = np.zeros(count)
+        np.maximum.at(excess, piece[at], values[over] / margin)  # the worst excess of each piece
+        for p in np.flatnonzero(excess > 0.0):
             if whole:
-                k = excess ** (1.0 / order)
+                k = excess[p] ** (1.0 / order)
                 wanted = np.array([k, k * k, k**3])
             elif name == "box jerk":
-                wanted = np.array([1.0, 1.0, excess])
+                wanted = np.array([1.0, 1.0, excess[p]])
             elif name == "box acceleration":
-                wanted = np.array([np.sqrt(excess), excess, 1.0])
+                wanted = np.array([np.sqrt(excess[p]), excess[p], 1.0])
             else:
                 wanted = np.ones(3)
-                wanted[order - 1] = excess
-            p = piece[at[index]]
+                wanted[order - 1] = excess[p]
             factors[p] = np.maximum(factors[p], wanted)
 
     def lowered(b, f):
