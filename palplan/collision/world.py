@@ -11,12 +11,12 @@ from itertools import combinations
 
 import fcl
 import numpy as np
+import pinocchio as pin
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell, Obstacle
 from palplan.collision.shapes import Primitive, link_primitives
 from palplan.geometry import make_pose, rot_x
-from palplan.robot.kinematics import link_poses
 from palplan.robot.model import RobotModel
 
 HELD_BOX = "held_box"
@@ -99,6 +99,12 @@ class CollisionWorld:
                            if frozenset((a, b)) not in allowed]
         self._static = {o.name: self._obstacle_object(o) for o in cell.obstacles}
         self._box_objects: dict[str, fcl.CollisionObject] = {}
+        # per body: its frame and, per primitive, the placement in that frame with both objects
+        frame_ids = robot.link_frame_ids | {self.tool_frame: robot.tool_frame_id}
+        self._placing = {name: (frame_ids[self.body_frame[name]],
+                                [(pin.SE3(prim.origin), obj, self_obj)
+                                 for (prim, obj), (_, self_obj) in zip(self.bodies[name], self.self_bodies[name])])
+                         for name in self.bodies}
         self.place(np.zeros(robot.dof), sorted(self.fixed_links))
 
     @staticmethod
@@ -130,11 +136,14 @@ class CollisionWorld:
 
     def place(self, q: np.ndarray, names: list[str] | None = None, with_self: bool = True) -> None:
         """Move the robot bodies' fcl objects to configuration q (with_self: the self-check copies too)."""
-        poses = link_poses(self.robot, q)
+        model, data, base = self.robot.model, self.robot.data, self.robot.base_translation
+        pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
         for name in names or list(self.bodies):
-            frame_pose = poses[self.body_frame[name]]
-            for (prim, obj), (_, self_obj) in zip(self.bodies[name], self.self_bodies[name]):
-                transform = _transform(frame_pose @ prim.origin)
+            frame, prims = self._placing[name]
+            frame_pose = pin.updateFramePlacement(model, data, frame)
+            for origin, obj, self_obj in prims:
+                placed = frame_pose * origin  # SE3 product in C++
+                transform = fcl.Transform(placed.rotation, placed.translation + base)
                 obj.setTransform(transform)
                 if with_self:
                     self_obj.setTransform(transform)

@@ -49,14 +49,3 @@ def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(model, data, q)
         out[k] = pin.updateFramePlacement(model, data, frame).translation
     return out + robot.base_translation
-
-
-def link_poses(robot: RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:
-    """World pose of every body frame (links), for collision geometry."""
-    pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
-    poses = {}
-    for name, frame_id in robot.link_frame_ids.items():
-        pose = robot.data.oMf[frame_id].homogeneous
-        pose[:3, 3] += robot.base_translation
-        poses[name] = pose
-    return poses
