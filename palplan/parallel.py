@@ -36,6 +36,11 @@ class SharedWork:
         self._process.start()
         send.close()
 
+    @property
+    def shared(self) -> bool:
+        """Whether a child takes part."""
+        return self._process is not None
+
     def _take(self) -> int | None:
         if self._process is None:
             raise AssertionError("no shared counter without a child")

@@ -38,6 +38,10 @@ class BackgroundPlots:
         self._work = SharedWork(lambda name: draw_plot(name, *job), PLOT_NAMES)
 
     @property
+    def shared(self) -> bool:
+        return self._work.shared
+
+    @property
     def drawing_s(self) -> float:
         """The child's time on them (it draws on the other core while the parent works)."""
         return self._work.child_seconds
@@ -82,8 +86,9 @@ def plan_files(result: PlanResult, version: str, plots: BackgroundPlots | None =
         files |= plot_files(exported, result.robot, result.cell, plot_segments(traj))
     else:
         files |= plots.result()
+    shared = plots is not None and plots.shared
+    if shared:
         result.stage_seconds["plots (the other core)"] = plots.drawing_s
     result.stage_seconds["export"] = plotted - began
-    result.stage_seconds["plots" if plots is None else "plots (this core, after export)"] = \
-        time.perf_counter() - plotted
+    result.stage_seconds["plots (this core, after export)" if shared else "plots"] = time.perf_counter() - plotted
     return files
