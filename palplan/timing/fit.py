@@ -96,7 +96,7 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
 
 def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
                 candidate: Candidate, setup: CandidateSetup,
-                give_up_after: float = math.inf) -> tuple[TimedMotion, JoinedTransit] | None:
+                give_up_after: float = math.inf) -> tuple[TimedMotion, MotionLaw] | None:
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer)."""
     holding = motion.held is not None
@@ -107,13 +107,13 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
         lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
         if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
             return None
-        times, q, qd, qdd, piece_index, spans = _sample(subspace, lines, transit, h)
+        times, q, qd, qdd, piece_index, law = _sample(subspace, lines, transit, h)
         ratios = peak_ratios(robot, cell, q, holding)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
-            timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=spans,
-                                duration=spans[-1][2], candidate=candidate, attempts=attempt, peak_ratios=worst)
-            return timed, transit
+            timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=law.spans,
+                                duration=law.duration, candidate=candidate, attempts=attempt, peak_ratios=worst)
+            return timed, law
         bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt,
                           whole=attempt > cell.timing.max_attempts // 2)
     detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
@@ -170,40 +170,64 @@ def _top_state(subspace: LevelSubspace, line: LineLaw | None, rest: np.ndarray) 
     return State(subspace.reduced(q), subspace.reduced(qd), subspace.reduced(qdd))
 
 
-def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
-    """Samples at k h of retreat, transit, approach; the piece of each sample (0 retreat, 1.. the
-    transit pieces, then the approach) and the time span of each part."""
-    parts: list[Candidate] = []
+@dataclass(frozen=True)
+class MotionLaw:
+    """One candidate's time law, whole: retreat, transit and approach one after the other."""
+
+    subspace: LevelSubspace
+    lines: dict[str, LineLaw]
+    transit: JoinedTransit
+    spans: tuple[tuple[str, float, float], ...]
+
+    @property
+    def duration(self) -> float:
+        return self.spans[-1][2]
+
+    def states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q, q', q'' at any times, and the piece of each (0 retreat, 1.. the transit pieces, then
+        the approach); past the end, the final rest."""
+        count = len(times)
+        q, qd, qdd = np.zeros((count, 6)), np.zeros((count, 6)), np.zeros((count, 6))
+        piece = np.zeros(count, dtype=int)
+        last = self.spans[-1][0]
+        for kind, t0, t1 in self.spans:
+            # the last part also covers the times past its end: they hold its final state (at rest)
+            mask = (times >= t0) & ((times < t1) | (kind == last))
+            if kind == "transit":
+                x, xd, xdd = self.transit.states(times[mask] - t0)
+                q[mask] = self.subspace.full_many(x)
+                qd[mask], qdd[mask] = self.subspace.full_rates(xd), self.subspace.full_rates(xdd)
+                piece[mask] = 1 + self.transit.piece_of(times[mask] - t0)
+            else:
+                q[mask], qd[mask], qdd[mask] = self.lines[kind].states(times[mask] - t0)
+                piece[mask] = 0 if kind == "retreat" else len(self.transit.pieces) + 1
+        tail = times > self.duration
+        qd[tail] = 0.0
+        qdd[tail] = 0.0
+        return q, qd, qdd, piece
+
+
+def _law(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit) -> MotionLaw:
+    parts: list[tuple[str, float, float]] = []
     clock = 0.0
-    if "retreat" in lines:
-        parts.append(("retreat", clock, clock + lines["retreat"].duration))
-        clock += lines["retreat"].duration
-    parts.append(("transit", clock, clock + transit.duration))
-    clock += transit.duration
-    if "approach" in lines:
-        parts.append(("approach", clock, clock + lines["approach"].duration))
-        clock += lines["approach"].duration
-    count = int(math.ceil(clock / h - 1e-9)) + 1
-    times = np.arange(count) * h
-    q = np.zeros((count, 6))
-    qd = np.zeros((count, 6))
-    qdd = np.zeros((count, 6))
-    piece = np.zeros(count, dtype=int)
-    transit_pieces = len(transit.pieces)
-    for kind, t0, t1 in parts:
-        # the last part also covers the samples past its end: they hold its final state (at rest)
-        mask = (times >= t0) & ((times < t1) | (kind == parts[-1][0]))
+    for kind in ("retreat", "transit", "approach"):
         if kind == "transit":
-            x, xd, xdd = transit.states(times[mask] - t0)
-            q[mask], qd[mask], qdd[mask] = subspace.full_many(x), subspace.full_rates(xd), subspace.full_rates(xdd)
-            piece[mask] = 1 + transit.piece_of(times[mask] - t0)
+            length = transit.duration
+        elif kind in lines:
+            length = lines[kind].duration
         else:
-            q[mask], qd[mask], qdd[mask] = lines[kind].states(times[mask] - t0)
-            piece[mask] = 0 if kind == "retreat" else transit_pieces + 1
-    tail = times > parts[-1][2]
-    qd[tail] = 0.0
-    qdd[tail] = 0.0
-    return times, q, qd, qdd, piece, tuple(parts)
+            continue
+        parts.append((kind, clock, clock + length))
+        clock += length
+    return MotionLaw(subspace, lines, transit, tuple(parts))
+
+
+def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
+    """Samples at k h of retreat, transit, approach; the piece of each sample and the law."""
+    law = _law(subspace, lines, transit)
+    times = np.arange(int(math.ceil(law.duration / h - 1e-9)) + 1) * h
+    q, qd, qdd, piece = law.states(times)
+    return times, q, qd, qdd, piece, law
 
 
 def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,

@@ -22,6 +22,7 @@ from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
+from palplan.timing.warp import warped
 from palplan.types import MotionPath
 
 
@@ -39,8 +40,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
     planned = motion.transit
     setup = setup_candidates(robot, cell, motion)
-    best, plain_transit = fit_limits(robot, cell, subspace, motion, planned, ("planned", (0.0, 0.0), 0.0), setup)
-    deviation = _polyline_deviation(plain_transit, planned)
+    best, best_law = fit_limits(robot, cell, subspace, motion, planned, ("planned", (0.0, 0.0), 0.0), setup)
+    deviation = _polyline_deviation(best_law.transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
                             f"polyline by {deviation:.2e} rad")
@@ -70,11 +71,12 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
             continue
         if fitted is None:
             continue
-        timed, _ = fitted
+        timed, law = fitted
         if timed.duration < best.duration and transit_free(
                 _dense_transit(subspace, timed, cell.motion.sample_period, max_step, acceleration)):
-            best = timed
-    return best
+            best, best_law = timed, law
+    # the same path, quicker where the law has slack
+    return warped(robot, cell, best_law, best, motion.held is not None)
 
 
 def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
