@@ -25,6 +25,7 @@ def _edit(path, old, new):
     ("urdf = \"kr5_r850.urdf\"", "urdf = \"missing.urdf\"", "robot.urdf"),
     ("stacks_xy_m = [[0.0, -0.15], [0.0, 0.15]]", "stacks_xy_m = [[0.0, -0.25], [0.0, 0.15]]",
      "pallet.stacks_xy_m[0]"),
+    ("line_extensions_m = [0.05, 0.10]", "line_extensions_m = [0.10, 0.05]", "timing.line_extensions_m"),
 ])
 def test_errors_name_file_field_and_reason(cell_copy, old, new, field):
     _edit(cell_copy, old, new)

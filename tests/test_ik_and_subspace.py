@@ -39,6 +39,23 @@ def test_ik_reaches_every_grasp_and_slot(robot, cell):
         assert np.all(state.q >= robot.lower) and np.all(state.q <= robot.upper)
 
 
+def test_an_extended_line_continues_the_line_straight_up(robot, cell):
+    from palplan.planning.approach import extended_line, line_heights, vertical_line
+    from palplan.types import VerticalLine
+
+    subspace = level_subspace(cell, robot)
+    state = rest_states(cell, robot, subspace, box_tasks(cell))[2]  # release of box 1, on the pallet
+    heights = line_heights(0.1, 0.1, 0.01)
+    line = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose, heights, cell.ik, "l", "c"))
+    longer = extended_line(robot, subspace, line, state.tool_pose, 0.05, 0.01, cell.ik, "l", "c")
+    assert np.array_equal(longer.points[: len(line.points)], line.points)
+    assert np.all(np.diff(longer.heights) > 0) and abs(longer.length - 0.15) < 1e-12
+    for h, q in zip(longer.heights, longer.points):
+        tip = tool_pose(robot, q)[:3, 3]
+        assert np.linalg.norm(tip - (state.tool_pose[:3, 3] + [0.0, 0.0, h])) < 1e-6
+        assert subspace.distance(q) < 1e-12
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.floats(-2.9, 2.9), st.floats(-2.0, 0.5), st.floats(-1.5, 2.5), st.floats(-6.0, 6.0))
 def test_level_subspace_points_the_tool_straight_down(robot, cell, a1, a2, a3, a6):

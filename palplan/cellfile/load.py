@@ -156,7 +156,8 @@ def load_cell(path: str | Path) -> Cell:
     timing = TimingSettings(limit_scale=reader.number("timing.limit_scale", positive=True, max_value=1.0),
                             max_attempts=reader.integer("timing.max_attempts", min_value=1),
                             line_top_fractions=_fractions(reader, "timing.line_top_fractions"),
-                            via_fractions=_fractions(reader, "timing.via_fractions"))
+                            via_fractions=_fractions(reader, "timing.via_fractions"),
+                            line_extensions=_increasing_positive(reader, "timing.line_extensions_m"))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",

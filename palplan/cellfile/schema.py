@@ -96,6 +96,7 @@ class TimingSettings:
     max_attempts: int
     line_top_fractions: tuple[float, ...]  # of the highest speed at a vertical line's top, tried
     via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
+    line_extensions: tuple[float, ...]  # m: vertical lines also tried this much longer, straight across between them
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from palplan.geometry import translate
 from palplan.ik.solve import accepts, iterate_many
 from palplan.planning.subspace import LevelSubspace
 from palplan.robot.model import RobotModel
+from palplan.types import VerticalLine
 
 
 def line_heights(rule: float, total: float, spacing: float) -> np.ndarray:
@@ -40,3 +41,11 @@ def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray
                                                f"(IK residual {result.position_error:.2e} m)"])
         points.append(subspace.project(result.q))
     return np.array(points)
+
+
+def extended_line(robot: RobotModel, subspace: LevelSubspace, line: VerticalLine, rest_pose: np.ndarray,
+                  extra: float, spacing: float, settings: IKSettings, label: str, cell_path: str) -> VerticalLine:
+    """The line continued straight up by `extra`, the new points solved from its top."""
+    above = np.linspace(line.length, line.length + extra, max(2, math.ceil(extra / spacing - 1e-9) + 1))
+    points = vertical_line(robot, subspace, line.points[-1], rest_pose, above, settings, label, cell_path)
+    return VerticalLine(np.concatenate([line.heights, above[1:]]), np.vstack([line.points, points[1:]]))

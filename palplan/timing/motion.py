@@ -12,18 +12,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from palplan.cellfile.schema import Cell
-from palplan.errors import RetimingError
+from palplan.errors import RetimingError, UnreachableError
+from palplan.planning.approach import extended_line
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
 from palplan.timing.warp import warped
-from palplan.types import MotionPath
+from palplan.types import MotionPath, RestState, VerticalLine
 
 
 def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
@@ -47,26 +49,34 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                             f"polyline by {deviation:.2e} rad")
     # each line's top speed chosen on its own: a slow approach often pays after a quick retreat
     tops = [(up, down) for up in cell.timing.line_top_fractions for down in cell.timing.line_top_fractions]
-    options = [("planned", planned, top, via) for top in tops
-               for via in cell.timing.via_fractions]
+    options = [(motion, setup, "planned", planned, top, via) for top in tops for via in cell.timing.via_fractions]
     if len(planned) > 2:
-        options += [("direct", planned[[0, -1]], top, 0.0) for top in tops]
+        options += [(motion, setup, "direct", planned[[0, -1]], top, 0.0) for top in tops]
+    fractions = cell.timing.line_top_fractions
+    quick = sorted(fractions)[-2:]  # a line is made longer for a quick end: its two highest speeds
+    for longer, (up, down) in _extended(robot, cell, subspace, motion, transit_free, max_step):
+        longer_setup = setup_candidates(robot, cell, longer)
+        ends = np.array([_line_top(subspace, longer.retreat, longer.start.q),
+                         _line_top(subspace, longer.approach, longer.end.q)])
+        name = f"direct, lines +{up:.2f}/+{down:.2f} m"
+        options += [(longer, longer_setup, name, ends, (a, b), 0.0)
+                    for a in (quick if up else fractions) for b in (quick if down else fractions)]
     # quickest first by the duration before any slowing (a lower bound): once that is no quicker
     # than the best law found, no later candidate can be
     ranked = []
-    for name, vias, top, via in options:
+    for order, (path, path_setup, name, vias, top, via) in enumerate(options):
         try:
-            bound = first_duration(subspace, motion, vias, (name, top, via), setup)
-            ranked.append((bound, name, vias, top, via))
+            bound = first_duration(subspace, path, vias, (name, top, via), path_setup)
+            ranked.append((bound, order, path, path_setup, name, vias, top, via))
         except RetimingError:
             continue  # this candidate cannot be timed; the plain law can
-    ranked.sort(key=lambda option: option[0])
-    for bound, name, vias, top, via in ranked:
+    ranked.sort(key=lambda option: option[:2])
+    for bound, _, path, path_setup, name, vias, top, via in ranked:
         if bound >= best.duration:
             break
         try:
-            fitted = fit_limits(robot, cell, subspace, motion, vias, (name, top, via), setup,
-                                 give_up_after=best.duration)
+            fitted = fit_limits(robot, cell, subspace, path, vias, (name, top, via), path_setup,
+                                give_up_after=best.duration)
         except RetimingError:
             continue
         if fitted is None:
@@ -77,6 +87,35 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
             best, best_law = timed, law
     # the same path, quicker where the law has slack
     return warped(robot, cell, best_law, best, motion.held is not None)
+
+
+def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarray) -> np.ndarray:
+    return subspace.reduced(line.points[-1] if line is not None else rest)
+
+
+def _extended(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
+              transit_free: Callable[[np.ndarray], bool], max_step: float) -> list[tuple[MotionPath, tuple]]:
+    """The motion with its lines continued up by each of timing.line_extensions_m (one line, the
+    other or both), where reachable and collision-free, with the extensions (up, down): a quick
+    arrival needs its run-up, on the vertical rather than in a bulge of the transit. The
+    extensions are checked as the transit is (no allowed touch above the spec's line)."""
+    def longer(line: VerticalLine, rest: RestState, extra: float) -> VerticalLine | None:
+        try:
+            extended = extended_line(robot, subspace, line, rest.tool_pose, extra, cell.planner.line_point_spacing,
+                                     cell.ik, motion.label, cell.path)
+        except UnreachableError:
+            return None
+        above = subspace.reduced_many(extended.points[len(line.points) - 1:])
+        return extended if transit_free(subspace.full_many(subdivided(above, max_step))) else None
+
+    extras = cell.timing.line_extensions
+    retreats = {0.0: motion.retreat} | ({e: longer(motion.retreat, motion.start, e) for e in extras}
+                                        if motion.retreat is not None else {})
+    approaches = {0.0: motion.approach} | ({e: longer(motion.approach, motion.end, e) for e in extras}
+                                           if motion.approach is not None else {})
+    return [(replace(motion, retreat=retreat, approach=approach), (up, down))
+            for up, retreat in retreats.items() for down, approach in approaches.items()
+            if (up or down) and (retreat is not None or not up) and (approach is not None or not down)]
 
 
 def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
