@@ -45,6 +45,9 @@ class MotionPath:
     scenes: dict[str, Scene]  # "retreat" | "transit" | "approach" -> what is where, and allowed touches
     plan_stats: dict = field(default_factory=dict)
     reuses: int | None = None  # index of an earlier motion with the same path (same slots, same scene)
+    # the lines continued up by each of timing.line_extensions_m ("retreat" | "approach" -> extra
+    # -> line, None where out of reach), for the timing to try; not collision-checked yet
+    longer_lines: dict[str, dict[float, VerticalLine | None]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

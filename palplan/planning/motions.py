@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -15,7 +15,7 @@ from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_f
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
 from palplan.ik.solve import solve_ik
-from palplan.planning.approach import line_heights, vertical_line
+from palplan.planning.approach import extended_line, line_heights, vertical_line
 from palplan.planning.subspace import LevelSubspace
 from palplan.planning.transit import plan_transit
 from palplan.robot.kinematics import tool_pose
@@ -102,7 +102,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     placed: list[int] = []
     motions: list[MotionPath] = []
     seen: dict[tuple, int] = {}
-    lines: dict[bytes, VerticalLine] = {}  # by rest state: one motion's approach is the next one's retreat
+    lines = _Lines()  # by rest state: one motion's approach is the next one's retreat
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
         held = start.box if start.kind == "grasp" else None
         waiting = end.box if end.kind == "grasp" else None
@@ -132,20 +132,47 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     return motions
 
 
+@dataclass
+class _Lines:
+    """Vertical lines solved once per rest state: the spec's, and those continued up."""
+
+    exact: dict[bytes, VerticalLine] = field(default_factory=dict)
+    longer: dict[bytes, dict[float, VerticalLine | None]] = field(default_factory=dict)
+
+
 def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, start: RestState,
                  end: RestState, held: int | None, scenes: dict[str, Scene], heights: np.ndarray,
-                 max_step: float, index: int, label: str, lines: dict[bytes, VerticalLine]) -> MotionPath:
+                 max_step: float, index: int, label: str, lines: _Lines) -> MotionPath:
     """The vertical lines at both ends and a planned transit between their tops."""
 
     def line(state: RestState, name: str) -> VerticalLine:
         key = state.q.tobytes() + state.tool_pose.tobytes()
-        if key not in lines:
-            lines[key] = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose, heights,
-                                                             cell.ik, f"{label} {name}", cell.path))
-        return lines[key]
+        if key not in lines.exact:
+            lines.exact[key] = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose,
+                                                                   heights, cell.ik, f"{label} {name}", cell.path))
+        return lines.exact[key]
+
+    def longer(state: RestState, name: str) -> dict[float, VerticalLine | None]:
+        key = state.q.tobytes() + state.tool_pose.tobytes()
+        if key not in lines.longer:
+            found: dict[float, VerticalLine | None] = {}
+            base: VerticalLine | None = line(state, name)
+            done = 0.0
+            for extra in cell.timing.line_extensions:  # each from the one below: higher is further out
+                try:
+                    base = None if base is None else extended_line(
+                        robot, subspace, base, state.tool_pose, extra - done, cell.planner.line_point_spacing,
+                        cell.ik, label, cell.path)
+                except UnreachableError:
+                    base = None  # the arm cannot reach that high there
+                found[extra], done = base, extra
+            lines.longer[key] = found
+        return lines.longer[key]
 
     retreat = line(start, "retreat") if start.kind != "home" else None
     approach = line(end, "approach") if end.kind != "home" else None
+    longer_lines = {name: longer(state, name) for name, state in (("retreat", start), ("approach", end))
+                    if state.kind != "home"}
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(scenes["transit"])
@@ -155,7 +182,7 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
                                   checker.states_free)
     stats["checks"] = checker.calls
     return MotionPath(label=label, start=start, end=end, held=held, retreat=retreat, transit=transit,
-                      approach=approach, scenes=scenes, plan_stats=stats)
+                      approach=approach, scenes=scenes, plan_stats=stats, longer_lines=longer_lines)
 
 
 def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: RestState, end: RestState,

@@ -9,7 +9,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
@@ -17,7 +16,7 @@ from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.joins import JoinedTransit, JointBounds, State, join_vias, via_velocities
-from palplan.timing.line import LineBounds, LineLaw, line_bounds, line_law, line_shape, reachable_speed
+from palplan.timing.line import LineBounds, LineLaw, LineShape, line_bounds, line_law, line_shape, reachable_speed
 from palplan.types import MotionPath, VerticalLine
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 
@@ -72,7 +71,7 @@ class _Pieces:
 class CandidateSetup:
     """What every candidate of one motion shares: the lines' shapes and the starting bounds."""
 
-    shapes: dict[str, CubicSpline]
+    shapes: dict[str, LineShape]
     lines: dict[str, LineBounds]
     joint: JointBounds
 
@@ -154,8 +153,8 @@ def first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray
 def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
           reversed_: bool, label: str) -> LineLaw:
     """The line's law; its top speed within reach, and within what the transit piece it joins allows."""
-    slope = np.abs(shape(line.length, 1))[list(FREE_JOINTS)] + 1e-12
-    bend = np.abs(shape(line.length, 2))[list(FREE_JOINTS)] + 1e-12
+    slope = np.abs(shape.top[1])[list(FREE_JOINTS)] + 1e-12
+    bend = np.abs(shape.top[2])[list(FREE_JOINTS)] + 1e-12
     # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
     cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
     speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))

@@ -35,7 +35,7 @@ class LineBounds:
 class LineLaw:
     """h(t) from rest at the line's foot to (length, top_speed, 0); reversed for an approach."""
 
-    shape: CubicSpline  # q(h), h in [0, length]
+    shape: LineShape  # q(h), h in [0, length]
     trajectory: Trajectory
     length: float
     top_speed: float
@@ -57,13 +57,27 @@ class LineLaw:
 
     def top_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, q', q'' where the line meets the transit (its top)."""
-        q_h, q_hh = self.shape(self.length, 1), self.shape(self.length, 2)
+        q, q_h, q_hh = self.shape.top
         sign = -1.0 if self.reversed else 1.0
-        return self.shape(self.length), sign * q_h * self.top_speed, q_hh * self.top_speed**2
+        return q.copy(), sign * q_h * self.top_speed, q_hh * self.top_speed**2
 
 
-def line_shape(heights: np.ndarray, points: np.ndarray) -> CubicSpline:
-    return CubicSpline(heights, points, bc_type="not-a-knot")
+@dataclass(frozen=True)
+class LineShape:
+    """q(h) along a line, a spline through its IK points, with q, q_h, q_hh at its top kept (every
+    candidate law joins the transit there)."""
+
+    spline: CubicSpline
+    top: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+    def __call__(self, h, nu: int = 0) -> np.ndarray:
+        return self.spline(h, nu)
+
+
+def line_shape(heights: np.ndarray, points: np.ndarray) -> LineShape:
+    spline = CubicSpline(heights, points, bc_type="not-a-knot")
+    top = float(heights[-1])
+    return LineShape(spline, (spline(top), spline(top, 1), spline(top, 2)))
 
 
 def reachable_speed(length: float, acceleration: float, jerk: float) -> float:
@@ -78,7 +92,7 @@ def reachable_speed(length: float, acceleration: float, jerk: float) -> float:
     return (-b + math.sqrt(b * b + 8.0 * acceleration * length)) / 2.0
 
 
-def line_law(shape: CubicSpline, length: float, bounds: LineBounds, top: float, reversed_: bool,
+def line_law(shape: LineShape, length: float, bounds: LineBounds, top: float, reversed_: bool,
              label: str) -> LineLaw:
     """Time-optimal h(t) from rest to the top at speed `top` (within reach: see reachable_speed)."""
     otg, inp, trajectory = Ruckig(1), InputParameter(1), Trajectory(1)
@@ -96,7 +110,7 @@ def line_law(shape: CubicSpline, length: float, bounds: LineBounds, top: float, 
     return LineLaw(shape=shape, trajectory=trajectory, length=length, top_speed=top, reversed=reversed_)
 
 
-def line_bounds(shape: CubicSpline, length: float, velocity: np.ndarray, acceleration: np.ndarray,
+def line_bounds(shape: LineShape, length: float, velocity: np.ndarray, acceleration: np.ndarray,
                 jerk: np.ndarray, box_acceleration: float | None, box_jerk: float | None) -> LineBounds:
     """Height bounds that keep q_h h' (and, to first order, q_h h'', q_h h''') within the joint
     limits, and h'', h''' within the box's while one is held. The curvature terms are measured on

@@ -17,15 +17,14 @@ from dataclasses import replace
 import numpy as np
 
 from palplan.cellfile.schema import Cell
-from palplan.errors import RetimingError, UnreachableError
-from palplan.planning.approach import extended_line
+from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
 from palplan.timing.warp import warped
-from palplan.types import MotionPath, RestState, VerticalLine
+from palplan.types import MotionPath, VerticalLine
 
 
 def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
@@ -95,24 +94,20 @@ def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarr
 
 def _extended(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath,
               transit_free: Callable[[np.ndarray], bool], max_step: float) -> list[tuple[MotionPath, tuple]]:
-    """The motion with its lines continued up by each of timing.line_extensions_m (one line, the
-    other or both), where reachable and collision-free, with the extensions (up, down): a quick
-    arrival needs its run-up, on the vertical rather than in a bulge of the transit. The
-    extensions are checked as the transit is (no allowed touch above the spec's line)."""
-    def longer(line: VerticalLine, rest: RestState, extra: float) -> VerticalLine | None:
-        try:
-            extended = extended_line(robot, subspace, line, rest.tool_pose, extra, cell.planner.line_point_spacing,
-                                     cell.ik, motion.label, cell.path)
-        except UnreachableError:
+    """The motion with its lines continued up (motion.longer_lines: one line, the other or both),
+    where reachable and collision-free, with the extensions (up, down): a quick arrival needs its
+    run-up, on the vertical rather than in a bulge of the transit. The extensions are checked as
+    the transit is (no allowed touch above the spec's line)."""
+    def free(line: VerticalLine | None, base: VerticalLine) -> VerticalLine | None:
+        if line is None:
             return None
-        above = subspace.reduced_many(extended.points[len(line.points) - 1:])
-        return extended if transit_free(subspace.full_many(subdivided(above, max_step))) else None
+        above = subspace.reduced_many(line.points[len(base.points) - 1:])
+        return line if transit_free(subspace.full_many(subdivided(above, max_step))) else None
 
-    extras = cell.timing.line_extensions
-    retreats = {0.0: motion.retreat} | ({e: longer(motion.retreat, motion.start, e) for e in extras}
-                                        if motion.retreat is not None else {})
-    approaches = {0.0: motion.approach} | ({e: longer(motion.approach, motion.end, e) for e in extras}
-                                           if motion.approach is not None else {})
+    longer = motion.longer_lines
+    retreats = {0.0: motion.retreat} | {e: free(line, motion.retreat) for e, line in longer.get("retreat", {}).items()}
+    approaches = {0.0: motion.approach} | {e: free(line, motion.approach)
+                                           for e, line in longer.get("approach", {}).items()}
     return [(replace(motion, retreat=retreat, approach=approach), (up, down))
             for up, retreat in retreats.items() for down, approach in approaches.items()
             if (up or down) and (retreat is not None or not up) and (approach is not None or not down)]
