@@ -12,14 +12,10 @@ COLUMNS = (["t"] + [f"q{i}" for i in range(1, 7)] + [f"qd{i}" for i in range(1, 
            + [f"qdd{i}" for i in range(1, 7)] + ["box"])
 
 
-def _number(value: float) -> str:
-    text = f"{value:.12g}"
-    return "0" if text == "-0" else text
-
-
 def csv_bytes(traj: Trajectory) -> bytes:
-    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
-    texts = [_number(v) for v in values.ravel().tolist()]
+    # + 0.0 turns -0.0 into 0.0, the one value whose text would be "-0"
+    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations]) + 0.0
+    texts = list(map("{:.12g}".format, values.ravel().tolist()))
     width = values.shape[1]
     out = io.StringIO()
     out.write(",".join(COLUMNS) + "\n")

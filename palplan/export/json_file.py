@@ -24,8 +24,8 @@ def _pose(pose: np.ndarray) -> dict:
 
 def _rounded(array: np.ndarray) -> np.ndarray:
     """Values as the files carry them (12 significant digits): through the very text written."""
-    flat = [float(f"{v:.12g}") for v in np.asarray(array, dtype=float).ravel().tolist()]
-    return np.array(flat, dtype=float).reshape(np.shape(array))
+    texts = list(map("{:.12g}".format, np.asarray(array, dtype=float).ravel().tolist()))
+    return np.array(texts, dtype=float).reshape(np.shape(array))  # parsed by numpy, in C
 
 
 def as_exported(traj: Trajectory) -> Trajectory:

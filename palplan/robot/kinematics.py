@@ -49,3 +49,17 @@ def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(model, data, q)
         out[k] = pin.updateFramePlacement(model, data, frame).translation
     return out + robot.base_translation
+
+
+def tool_poses(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) world poses of the tool frame for (N, 6) configurations."""
+    out = np.zeros((len(qs), 4, 4))
+    out[:, 3, 3] = 1.0
+    model, data, frame = robot.model, robot.data, robot.tool_frame_id
+    for k, q in enumerate(np.asarray(qs, dtype=float)):
+        pin.forwardKinematics(model, data, q)
+        placement = pin.updateFramePlacement(model, data, frame)
+        out[k, :3, :3] = placement.rotation
+        out[k, :3, 3] = placement.translation
+    out[:, :3, 3] += robot.base_translation
+    return out

@@ -15,9 +15,9 @@ from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CollisionWorld, Scene
-from palplan.geometry import rotation_angle, tilt_angle
+from palplan.geometry import rotation_angle
 from palplan.planning.subspace import displacement_bounds
-from palplan.robot.kinematics import tool_pose
+from palplan.robot.kinematics import tool_poses
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
@@ -74,14 +74,14 @@ def joint_limit_checks(robot: RobotModel, traj: Trajectory) -> list[CheckResult]
 def held_quality_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list[CheckResult]:
     """Tilt, acceleration and jerk of the box (tool tip) wherever a box is held."""
     held = traj.box >= 0
-    poses = np.array([tool_pose(robot, q) for q in traj.positions])
+    poses = tool_poses(robot, traj.positions)
     tips = poses[:, :3, 3]
     h = traj.period
     acc = np.linalg.norm(fd_acceleration(tips, h), axis=1)
     jerk = np.linalg.norm(fd_jerk(tips, h), axis=1)
     # jerk value k sits between samples k-1 and k: count it when either side holds a box
     jerk_held = np.concatenate([held[:1], held[1:] | held[:-1], held[-1:]])
-    tilt = np.array([tilt_angle(p[:3, :3], up=False) for p in poses])
+    tilt = np.arccos(np.clip(-poses[:, 2, 2], -1.0, 1.0))  # tilt_angle(up=False) of every pose: tool z from down
     results = []
     for name, values, mask, limit, unit in (
             ("box tilt", np.degrees(tilt), held, math.degrees(cell.motion.tilt_max), "deg"),
@@ -150,7 +150,7 @@ def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> lis
     for at least approach_length: measured as the height over which it stays in a thin vertical
     tube above the rest pose."""
     rule = cell.motion.approach_length
-    tips = np.array([tool_pose(robot, q)[:3, 3] for q in traj.positions])
+    tips = tool_poses(robot, traj.positions)[:, :3, 3]
     shortest, where = math.inf, "-"
     for event in traj.events:
         k = int(round(event.time / traj.period))

@@ -15,7 +15,7 @@ import numpy as np
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
-from palplan.robot.kinematics import tool_pose
+from palplan.robot.kinematics import tool_pose, tool_poses
 from palplan.robot.model import RobotModel
 from palplan.types import Event, Segment
 
@@ -38,9 +38,11 @@ def events_from_box_column(robot: RobotModel, cell: Cell, times: np.ndarray, pos
     return events
 
 
-def _in_tube(tip: np.ndarray, rest_tool: np.ndarray, height: float) -> bool:
-    offset = tip - rest_tool[:3, 3]
-    return bool(np.hypot(offset[0], offset[1]) <= TUBE_RADIUS_M and -TUBE_RADIUS_M <= offset[2] <= height)
+def _in_tube_many(tips: np.ndarray, rest_tool: np.ndarray, height: float) -> np.ndarray:
+    """Per tip: within the thin vertical tube above the rest pose, up to `height`."""
+    offset = tips - rest_tool[:3, 3]
+    return ((np.hypot(offset[:, 0], offset[:, 1]) <= TUBE_RADIUS_M)
+            & (-TUBE_RADIUS_M <= offset[:, 2]) & (offset[:, 2] <= height))
 
 
 @dataclass(frozen=True)
@@ -61,8 +63,11 @@ def box_states(box: np.ndarray, tasks: list[BoxTask]) -> list[BoxState]:
     grasped: set[int] = set()
     states: list[BoxState] = []
     previous = -1
-    for value in box:
-        held = int(value)
+    # the state changes only where the column does: one state per run of equal values
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(box)) + 1]) if len(box) else np.array([], dtype=int)
+    ends = np.concatenate([starts[1:], [len(box)]])
+    for start, end in zip(starts.tolist(), ends.tolist()):
+        held = int(box[start])
         if 0 <= previous < count and held != previous:
             placed.append(previous)
         held_box = held if 0 <= held < count else None
@@ -71,7 +76,7 @@ def box_states(box: np.ndarray, tasks: list[BoxTask]) -> list[BoxState]:
             if placed and tasks[placed[-1]].pallet != tasks[held_box].pallet:
                 placed = []
         waiting = next((t.index for t in tasks if t.index not in grasped), None) if held < 0 else None
-        states.append(BoxState(held_box, tuple(placed), waiting))
+        states.extend([BoxState(held_box, tuple(placed), waiting)] * (end - start))
         previous = held
     return states
 
@@ -102,19 +107,27 @@ def scene_segments(robot: RobotModel, cell: Cell, tasks: list[BoxTask], times: n
     pick_tool = tasks[0].pick_pose @ offset_inv if tasks else None
     slot_tool = {t.index: t.place_pose @ offset_inv for t in tasks}
     height = cell.motion.approach_length + TUBE_RADIUS_M
+    tips = tool_poses(robot, positions)[:, :3, 3]
+    at_pick = _in_tube_many(tips, pick_tool, height) if pick_tool is not None else np.zeros(len(tips), dtype=bool)
+    at_slot: dict[int, np.ndarray] = {}
+
+    def in_slot(index: int, k: int) -> bool:
+        if index not in at_slot:
+            at_slot[index] = _in_tube_many(tips, slot_tool[index], height)
+        return bool(at_slot[index][k])
+
     scenes: list[Scene] = []
     for k, state in enumerate(box_states(box, tasks)):
-        tip = tool_pose(robot, positions[k])[:3, 3]
         touching: set[tuple[str, str]] = set()
         if state.held is not None:
-            if pick_tool is not None and _in_tube(tip, pick_tool, height):
+            if at_pick[k]:
                 touching.add((HELD_BOX, tasks[state.held].pick_support))
-            if _in_tube(tip, slot_tool[state.held], height):
+            if in_slot(state.held, k):
                 touching.add((HELD_BOX, tasks[state.held].place_support))
         else:
-            if state.waiting is not None and pick_tool is not None and _in_tube(tip, pick_tool, height):
+            if state.waiting is not None and at_pick[k]:
                 touching.add(("gripper", CONVEYOR_BOX))
-            if state.placed and _in_tube(tip, slot_tool[state.placed[-1]], height):
+            if state.placed and in_slot(state.placed[-1], k):
                 touching.add(("gripper", placed_box_name(state.placed[-1])))
         scenes.append(Scene(state.placed, state.waiting, state.held, frozenset(touching)))
     segments: list[Segment] = []
