@@ -13,8 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from palplan.cellfile.schema import Cell  # noqa: E402
-from palplan.geometry import tilt_angle  # noqa: E402
-from palplan.robot.kinematics import tool_pose  # noqa: E402
+from palplan.robot.kinematics import tool_poses  # noqa: E402
 from palplan.robot.model import RobotModel  # noqa: E402
 from palplan.types import Trajectory  # noqa: E402
 from palplan.validate.derivatives import fd_acceleration, fd_jerk  # noqa: E402
@@ -30,6 +29,19 @@ def _png(figure) -> bytes:
     return buffer.getvalue()
 
 
+_TRACE_POINTS = 4000  # a longer series is drawn as its min and max over as many bins (a few per pixel)
+
+
+def _trace(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The series, or for a long job its envelope: min and max of each bin, so every peak still
+    shows at its height (drawing 58k points per axes is what made a 10-pallet job's plots slow)."""
+    if len(times) <= 2 * _TRACE_POINTS:
+        return times, values
+    starts = np.linspace(0, len(times), _TRACE_POINTS + 1).astype(int)[:-1]
+    low, high = np.fmin.reduceat(values, starts), np.fmax.reduceat(values, starts)  # NaN only if all NaN
+    return np.repeat(times[starts], 2), np.column_stack([low, high]).ravel()
+
+
 def _events(ax, traj: Trajectory) -> None:
     # one collection per kind: hundreds of separate lines make a long job's figures slow to draw
     for kind, color in (("grasp", "#3cb371"), ("release", "#d9534f")):
@@ -42,7 +54,7 @@ def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times
                   upper: np.ndarray, title: str, unit: str) -> bytes:
     figure, axes = plt.subplots(3, 2, figsize=(13, 8), sharex=True)
     for j, ax in enumerate(axes.flat):
-        ax.plot(times, values[:, j], lw=1.0, color="#1f4e79")
+        ax.plot(*_trace(times, values[:, j]), lw=1.0, color="#1f4e79")
         for bound in (lower[j], upper[j]):
             ax.axhline(bound, color="#d9534f", ls="--", lw=1.0)
         peak = float(np.max(np.abs(values[:, j])))
@@ -60,11 +72,11 @@ def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times
 
 
 def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
-    poses = np.array([tool_pose(robot, q) for q in traj.positions])
+    poses = tool_poses(robot, traj.positions)
     tips = poses[:, :3, 3]
     held = traj.box >= 0
     h = traj.period
-    tilt = np.degrees([tilt_angle(p[:3, :3], up=False) for p in poses])
+    tilt = np.degrees(np.arccos(np.clip(-poses[:, 2, 2], -1.0, 1.0)))  # tool z from straight down
     acc = np.linalg.norm(fd_acceleration(tips, h), axis=1)
     jerk = np.linalg.norm(fd_jerk(tips, h), axis=1)[1:]
     figure, axes = plt.subplots(3, 1, figsize=(13, 8), sharex=True)
@@ -72,8 +84,8 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
             (acc, cell.motion.box_acceleration_max, "acceleration (m/s^2)"),
             (jerk[: len(traj.times)], cell.motion.box_jerk_max, "jerk (m/s^3)"))
     for ax, (values, limit, label) in zip(axes, rows):
-        ax.plot(traj.times, np.where(held, values, np.nan), lw=1.0, color="#1f4e79", label="box held")
-        ax.plot(traj.times, np.where(held, np.nan, values), lw=0.8, color="#bbbbbb", label="no box")
+        ax.plot(*_trace(traj.times, np.where(held, values, np.nan)), lw=1.0, color="#1f4e79", label="box held")
+        ax.plot(*_trace(traj.times, np.where(held, np.nan, values)), lw=0.8, color="#bbbbbb", label="no box")
         ax.axhline(limit, color="#d9534f", ls="--", lw=1.0, label="limit while held")
         peak = float(np.max(np.where(held, values, 0.0)))
         ax.set_title(f"box {label}: peak while held {peak:.4g} (limit {limit:g})", fontsize=9)
