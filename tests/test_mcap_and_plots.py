@@ -209,3 +209,18 @@ def test_a_failed_plan_leaves_no_plot_process_behind(cell):
     with pytest.raises(PlanningError):
         planned_files(cell.path, 1, "test", plan_fn=failing)
     assert not multiprocessing.active_children()
+
+
+def test_a_long_series_is_drawn_as_an_envelope_that_keeps_every_peak():
+    from palplan.plot import _trace
+
+    t = np.arange(60_000) * 0.004
+    v = np.sin(t * 7.0)
+    v[12_345] = 9.0  # one spike
+    v[40_000:41_000] = np.nan  # a stretch not drawn (no box held)
+    tt, vv = _trace(t, v)
+    assert len(tt) == len(vv) <= 8000
+    assert np.nanmax(vv) == 9.0 and np.nanmin(vv) == np.nanmin(v)
+    assert np.all(np.diff(tt) >= 0.0)
+    short = np.arange(100.0)
+    assert _trace(short, short)[1] is short
