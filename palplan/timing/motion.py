@@ -5,7 +5,8 @@ The lines end (and begin) at a speed, so the transit bends away from them rather
 how fast is a choice between a quicker motion and a wider bulge away from the planned polyline.
 The plain law (lines at rest at their tops, transit stopping at every via) lies exactly on the
 collision-checked polyline; every other candidate must be quicker and collision-free. Each
-candidate is timed within every limit by timing/fit.py.
+candidate is timed within every limit by timing/fit.py; the one kept is then sped up where it has
+slack, on the same path, by timing/warp.py.
 """
 
 from __future__ import annotations
@@ -33,10 +34,10 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     (transit_free checks (K, 6) configurations no further than max_step apart in the sub-space).
 
     The plain law comes first: it stops at every via, so it lies on the planned polyline, which
-    the planner has checked, and it needs no check of its own. Every other candidate (line-top
-    speed, via speed; through the planned vias, or straight from line top to line top, where the
-    line tops' speeds bend the path away from the straight segment) is kept when it is quicker
-    and its transit is collision-free.
+    the planner has checked, and it needs no check of its own. Every other candidate (each
+    line's top speed, via speed; through the planned vias, or straight from line top to line top,
+    where the line tops' speeds bend the path away from the straight segment, also with the lines
+    continued up) is kept when it is quicker and its transit is collision-free.
     """
     acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
     planned = motion.transit
