@@ -43,7 +43,7 @@ class TimedMotion:
 
 def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:
     """|value| / limit per sample (worst joint) of each finite-difference quantity (their orders,
-    1 speed, 2 acceleration, 3 jerk, in _ORDER). Jerk values sit between samples (k - 1/2)."""
+    1 speed, 2 acceleration, 3 jerk, in QUANTITY_ORDER). Jerk values sit between samples (k - 1/2)."""
     h = cell.motion.sample_period
     ratios = {
         "joint velocity": np.max(np.abs(fd_velocity(q, h)) / robot.velocity_limit, axis=1),
@@ -57,7 +57,7 @@ def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> 
     return ratios
 
 
-_ORDER = {"joint velocity": 1, "joint acceleration": 2, "joint jerk": 3, "box acceleration": 2, "box jerk": 3}
+QUANTITY_ORDER = {"joint velocity": 1, "joint acceleration": 2, "joint jerk": 3, "box acceleration": 2, "box jerk": 3}
 
 
 @dataclass(frozen=True)
@@ -239,7 +239,7 @@ def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, 
     count = len(bounds.transit) + 2
     factors = np.ones((count, 3))  # divisors of speed, acceleration, jerk
     for name, values in ratios.items():
-        order = _ORDER[name]
+        order = QUANTITY_ORDER[name]
         over = np.flatnonzero(values > 1.0)
         if len(over) == 0:
             continue

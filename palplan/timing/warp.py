@@ -24,9 +24,9 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from palplan.cellfile.schema import Cell
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import _ORDER, MotionLaw, TimedMotion, peak_ratios
+from palplan.timing.fit import QUANTITY_ORDER, MotionLaw, TimedMotion, peak_ratios
 
-_MAX_RATE = 1.3  # no faster than this anywhere: the rate's change adds to acceleration and jerk
+_MAX_RATE = 1.3  # no faster than this anywhere (1.6 measured the same): the rate's change adds to acceleration and jerk
 _WINDOW_S = 0.12  # the slack is taken as its minimum over this window, then smoothed as long
 _AIM = 0.9  # of the rate the slack allows
 _ATTEMPTS = 8
@@ -56,7 +56,7 @@ def _allowed_rate(ratios: dict[str, np.ndarray], count: int) -> np.ndarray:
     """Per old sample, the rate the least-slack quantity allows."""
     allowed = np.full(count, _MAX_RATE)
     for name, values in ratios.items():
-        order = _ORDER[name]
+        order = QUANTITY_ORDER[name]
         at = values[1:count + 1] if len(values) == count + 1 else values[:count]  # jerk: between samples
         allowed = np.minimum(allowed, _AIM / np.maximum(at, 1e-9) ** (1.0 / order))
     return np.clip(allowed, 1.0, _MAX_RATE)
@@ -67,7 +67,7 @@ def _lowered(allowed: np.ndarray, ratios: dict[str, np.ndarray], old_times: np.n
     """The allowed rate cut around every new sample over a limit (mapped back to the old clock)."""
     out = allowed.copy()
     for name, values in ratios.items():
-        order = _ORDER[name]
+        order = QUANTITY_ORDER[name]
         for index in np.flatnonzero(values > 1.0):
             centre = int(round(old_times[min(index, len(old_times) - 1)] / h))
             lo, hi = max(0, centre - window), min(len(out), centre + window + 1)
