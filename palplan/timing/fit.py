@@ -94,16 +94,20 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
 
 
 def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                candidate: Candidate, setup: CandidateSetup,
-                give_up_after: float = math.inf) -> tuple[TimedMotion, MotionLaw] | None:
+                candidate: Candidate, setup: CandidateSetup, give_up_after: float = math.inf,
+                first: FirstLaw | None = None) -> tuple[TimedMotion, MotionLaw] | None:
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
-    than give_up_after (slowing pieces down only makes it longer)."""
+    than give_up_after (slowing pieces down only makes it longer). `first`: its first_law, if
+    already built."""
     holding = motion.held is not None
     bounds = _initial_bounds(setup, vias)
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
-        lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
+        if attempt == 1 and first is not None:
+            lines, transit = first.lines, first.transit
+        else:
+            lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
         if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
             return None
         times, q, qd, qdd, piece_index, law = _sample(subspace, lines, transit, h)
@@ -143,11 +147,22 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
     return lines, join_vias(start, end, vias, velocities, bounds.transit, motion.label)
 
 
-def first_duration(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
-                    candidate: Candidate, setup: CandidateSetup) -> float:
-    """The candidate's duration before any piece is slowed: a lower bound on its final one."""
-    lines, transit = _build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias))
-    return transit.duration + sum(line.duration for line in lines.values())
+@dataclass(frozen=True)
+class FirstLaw:
+    """A candidate's law before any piece is slowed; its duration is a lower bound on the final."""
+
+    lines: dict[str, LineLaw]
+    transit: JoinedTransit
+
+    @property
+    def duration(self) -> float:
+        return self.transit.duration + sum(line.duration for line in self.lines.values())
+
+
+def first_law(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: Candidate,
+              setup: CandidateSetup) -> FirstLaw:
+    """The candidate's law under the starting bounds (fit_limits' first attempt)."""
+    return FirstLaw(*_build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias)))
 
 
 def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,

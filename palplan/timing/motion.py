@@ -22,7 +22,7 @@ from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import TimedMotion, first_duration, fit_limits, setup_candidates
+from palplan.timing.fit import TimedMotion, first_law, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
 from palplan.timing.warp import warped
 from palplan.types import MotionPath, VerticalLine
@@ -66,17 +66,17 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     ranked = []
     for order, (path, path_setup, name, vias, top, via) in enumerate(options):
         try:
-            bound = first_duration(subspace, path, vias, (name, top, via), path_setup)
-            ranked.append((bound, order, path, path_setup, name, vias, top, via))
+            first = first_law(subspace, path, vias, (name, top, via), path_setup)
+            ranked.append((first.duration, order, path, path_setup, name, vias, top, via, first))
         except RetimingError:
             continue  # this candidate cannot be timed; the plain law can
     ranked.sort(key=lambda option: option[:2])
-    for bound, _, path, path_setup, name, vias, top, via in ranked:
+    for bound, _, path, path_setup, name, vias, top, via, first in ranked:
         if bound >= best.duration:
             break
         try:
             fitted = fit_limits(robot, cell, subspace, path, vias, (name, top, via), path_setup,
-                                give_up_after=best.duration)
+                                give_up_after=best.duration, first=first)
         except RetimingError:
             continue
         if fitted is None:
