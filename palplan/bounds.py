@@ -68,21 +68,19 @@ def free_end_time(distance: float, v: float, a: float, j: float) -> float:
     ramp = a / j  # end of the jerk ramp
     v_ramp = 0.5 * j * ramp * ramp
 
+    def bang(t: float) -> float:
+        """Distance under v_bang: acceleration j t up to a, then a."""
+        if t <= ramp:
+            return j * t**3 / 6.0
+        s = t - ramp
+        return j * ramp**3 / 6.0 + v_ramp * s + 0.5 * a * s * s
+
+    # when v_bang reaches V (during the ramp or after it); from then on min(V, v_bang) = V
+    reach = math.sqrt(2.0 * v / j) if v <= v_ramp else ramp + (v - v_ramp) / a
+
     def covered(t: float) -> float:
         """Distance under min(V, v_bang) by time t."""
-        if t <= ramp:
-            reach = math.sqrt(2.0 * v / j)  # time at which j t^2 / 2 reaches V
-            if t <= reach:
-                return j * t**3 / 6.0
-            return j * reach**3 / 6.0 + v * (t - reach)
-        if v <= v_ramp:  # V reached during the ramp
-            reach = math.sqrt(2.0 * v / j)
-            return j * reach**3 / 6.0 + v * (t - reach)
-        base = j * ramp**3 / 6.0
-        reach = ramp + (v - v_ramp) / a  # time at which v_ramp + a (t - ramp) reaches V
-        s = min(t, reach) - ramp
-        d = base + v_ramp * s + 0.5 * a * s * s
-        return d + v * max(0.0, t - reach)
+        return bang(min(t, reach)) + v * max(0.0, t - reach)
 
     lo, hi = 0.0, 1.0
     while covered(hi) < distance:

@@ -63,8 +63,8 @@ class SharedWork:
         try:
             done = self._work()
             send.send((done, time.perf_counter() - began))
-        except BaseException as exc:  # e.g. a result that cannot be pickled: the parent redoes the work
-            send.send(({}, f"{type(exc).__name__}: {exc}"))
+        except BaseException:  # e.g. a result that cannot be pickled: the parent redoes the work
+            send.send(({}, 0.0))
         finally:
             send.close()
 
@@ -79,7 +79,7 @@ class SharedWork:
             theirs, seconds = {}, 0.0
         finally:
             self._process.join()
-        self.child_seconds = seconds if isinstance(seconds, float) else 0.0
+        self.child_seconds = seconds
         done |= theirs
         out = []
         for index, item in enumerate(self._items):

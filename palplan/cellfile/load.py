@@ -157,7 +157,8 @@ def load_cell(path: str | Path) -> Cell:
                             max_attempts=reader.integer("timing.max_attempts", min_value=1),
                             line_top_fractions=_fractions(reader, "timing.line_top_fractions"),
                             via_fractions=_fractions(reader, "timing.via_fractions"),
-                            line_extensions=_increasing_positive(reader, "timing.line_extensions_m"))
+                            line_extensions=_increasing_positive(reader, "timing.line_extensions_m"),
+                            extended_top_fractions=_fractions(reader, "timing.extended_top_fractions"))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",

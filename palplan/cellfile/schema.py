@@ -97,6 +97,7 @@ class TimingSettings:
     line_top_fractions: tuple[float, ...]  # of the highest speed at a vertical line's top, tried
     via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
     line_extensions: tuple[float, ...]  # m: vertical lines also tried this much longer, straight across between them
+    extended_top_fractions: tuple[float, ...]  # top speeds tried for a line made longer (it is for a quick end)
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,7 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
 
 def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
                 candidate: Candidate, setup: CandidateSetup, give_up_after: float = math.inf,
-                first: FirstLaw | None = None) -> tuple[TimedMotion, MotionLaw] | None:
+                first: MotionLaw | None = None) -> tuple[TimedMotion, MotionLaw] | None:
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer). `first`: its first_law, if
     already built."""
@@ -105,12 +105,12 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
     worst: dict[str, float] = {}
     for attempt in range(1, cell.timing.max_attempts + 1):
         if attempt == 1 and first is not None:
-            lines, transit = first.lines, first.transit
+            law = first
         else:
-            lines, transit = _build(subspace, motion, vias, candidate, setup, bounds)
-        if transit.duration + sum(line.duration for line in lines.values()) >= give_up_after:
+            law = _law(subspace, *_build(subspace, motion, vias, candidate, setup, bounds))
+        if law.duration >= give_up_after:
             return None
-        times, q, qd, qdd, piece_index, law = _sample(subspace, lines, transit, h)
+        times, q, qd, qdd, piece_index = _sample(law, h)
         ratios = peak_ratios(robot, cell, q, holding)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
@@ -147,22 +147,11 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
     return lines, join_vias(start, end, vias, velocities, bounds.transit, motion.label)
 
 
-@dataclass(frozen=True)
-class FirstLaw:
-    """A candidate's law before any piece is slowed; its duration is a lower bound on the final."""
-
-    lines: dict[str, LineLaw]
-    transit: JoinedTransit
-
-    @property
-    def duration(self) -> float:
-        return self.transit.duration + sum(line.duration for line in self.lines.values())
-
-
 def first_law(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: Candidate,
-              setup: CandidateSetup) -> FirstLaw:
-    """The candidate's law under the starting bounds (fit_limits' first attempt)."""
-    return FirstLaw(*_build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias)))
+              setup: CandidateSetup) -> MotionLaw:
+    """The candidate's law under the starting bounds (fit_limits' first attempt); slowing pieces
+    only lengthens it, so its duration is a lower bound on the final one."""
+    return _law(subspace, *_build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias)))
 
 
 def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
@@ -236,12 +225,11 @@ def _law(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTran
     return MotionLaw(subspace, lines, transit, tuple(parts))
 
 
-def _sample(subspace: LevelSubspace, lines: dict[str, LineLaw], transit: JoinedTransit, h: float):
-    """Samples at k h of retreat, transit, approach; the piece of each sample and the law."""
-    law = _law(subspace, lines, transit)
+def _sample(law: MotionLaw, h: float):
+    """Samples of the law at k h and the piece of each sample."""
     times = np.arange(int(math.ceil(law.duration / h - 1e-9)) + 1) * h
     q, qd, qdd, piece = law.states(times)
-    return times, q, qd, qdd, piece, law
+    return times, q, qd, qdd, piece
 
 
 def _stretch(bounds: _Pieces, ratios: dict[str, np.ndarray], piece: np.ndarray, times: np.ndarray,

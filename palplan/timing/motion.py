@@ -24,6 +24,7 @@ from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import TimedMotion, first_law, fit_limits, setup_candidates
 from palplan.timing.joins import JoinedTransit
+from palplan.timing.sampled import states_at
 from palplan.timing.warp import warped
 from palplan.types import MotionPath, VerticalLine
 
@@ -52,8 +53,7 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     options = [(motion, setup, "planned", planned, top, via) for top in tops for via in cell.timing.via_fractions]
     if len(planned) > 2:
         options += [(motion, setup, "direct", planned[[0, -1]], top, 0.0) for top in tops]
-    fractions = cell.timing.line_top_fractions
-    quick = sorted(fractions)[-2:]  # a line is made longer for a quick end: its two highest speeds
+    fractions, quick = cell.timing.line_top_fractions, cell.timing.extended_top_fractions
     for longer, (up, down) in _extended(robot, cell, subspace, motion, transit_free, max_step):
         longer_setup = setup_candidates(robot, cell, longer)
         ends = np.array([_line_top(subspace, longer.retreat, longer.start.q),
@@ -119,10 +119,9 @@ def _polyline_deviation(transit: JoinedTransit, vias: np.ndarray) -> float:
     worst = 0.0
     for i, piece in enumerate(transit.pieces):
         a, b = vias[i], vias[i + 1]
-        for t in np.linspace(0.0, piece.duration, 50):
-            x = np.array(piece.at_time(float(t))[0])
-            u = float(np.clip((x - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-18), 0.0, 1.0))
-            worst = max(worst, float(np.linalg.norm(x - (a + u * (b - a)))))
+        x = states_at(piece, np.linspace(0.0, piece.duration, 50))[0]
+        u = np.clip((x - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-18), 0.0, 1.0)
+        worst = max(worst, float(np.max(np.linalg.norm(x - (a + np.outer(u, b - a)), axis=1))))
     return worst
 
 
