@@ -1,16 +1,18 @@
-"""The slack warp (timing/warp.py): the same path on a quicker clock, every limit kept."""
+"""The new clock (timing/warp.py): the same path on a quicker clock from linear programs, every limit kept."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.interpolate import BSpline
 
 from palplan.cellfile.pattern import box_tasks
 from palplan.collision.fast import FastWorld
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import level_subspace
+from palplan.robot.kinematics import tool_acceleration
 from palplan.timing.fit import fit_limits, peak_ratios, setup_candidates
-from palplan.timing.warp import _resampled, warped
+from palplan.timing.warp import _knots, _resampled, new_clock, path_rates, warped
 from palplan.validate.derivatives import fd_acceleration, fd_velocity
 
 
@@ -33,7 +35,8 @@ def test_a_rate_of_one_gives_back_the_same_samples(cell, held_motion):
     timed, law = held_motion
     h = cell.motion.sample_period
     grid = np.arange(len(timed.positions)) * h
-    same, old_times = _resampled(law, timed, grid, np.ones(len(grid)), h)
+    knots = _knots(timed.duration, cell.timing.clock_knot_spacing)
+    same, old_times = _resampled(law, timed, BSpline(knots, np.ones(len(knots) - 4), 3), h)
     assert abs(same.duration - timed.duration) < 1e-9
     assert np.allclose(old_times, np.minimum(grid, timed.duration)[: len(old_times)], atol=1e-9)
     assert np.max(np.abs(same.positions - timed.positions[: len(same.positions)])) < 1e-9
@@ -58,3 +61,41 @@ def test_the_warped_law_is_quicker_on_the_same_path_within_every_limit(robot, ce
     # rest at both ends, spans in order and covering the motion
     assert np.allclose(quicker.velocities[[0, -1]], 0.0) and np.allclose(quicker.positions[-1], timed.positions[-1])
     assert quicker.spans[0][1] == 0.0 and abs(quicker.spans[-1][2] - quicker.duration) < 1e-9
+
+
+def test_path_rates_match_pinocchios_tool_acceleration(robot, held_motion):
+    """p'' from central differences of the forward kinematics against J q'' + Jdot q' (pinocchio)."""
+    timed, law = held_motion
+    times = np.linspace(0.05, law.duration - 0.05, 40)
+    rates = path_rates(robot, law, times, holding=True)
+    _, qd, qdd, _ = law.states(times)
+    q1, q2, _ = rates.joint
+    assert np.allclose(q1, qd) and np.allclose(q2, qdd)
+    expected = np.array([tool_acceleration(robot, q, v, a) for q, v, a in zip(law.states(times)[0], qd, qdd)])
+    assert np.max(np.abs(rates.tool[1] - expected)) < 1e-3 * max(1.0, float(np.max(np.abs(expected))))
+
+
+def test_the_clock_keeps_every_bound_at_its_instants(robot, cell, held_motion):
+    """The programs' bounds, evaluated exactly on the spline they return (its own derivatives, the
+    true jerk with sqrt(b), the box's vectors' norms): each within the aim, so the linearisations
+    (the jerk's tangent, the box's frames) err on the safe side."""
+    timed, law = held_motion
+    h, aim = cell.motion.sample_period, cell.timing.clock_aim
+    rates = path_rates(robot, law, np.minimum(np.arange(len(timed.positions)) * h, law.duration), True)
+    clock = new_clock(robot, cell, rates, law.duration, np.full(len(rates.times), aim))
+    assert clock is not None
+    b, db, ddb = (clock(rates.times, nu)[:, None] for nu in range(3))
+    low, high = cell.timing.clock_rate_range
+    assert np.all(b >= low**2 - 1e-9) and np.all(b <= high**2 + 1e-9)
+    tolerance = 1 + 1e-6
+    q1, q2, q3 = rates.joint
+    assert np.all(np.abs(q1 * np.sqrt(b)) <= aim * robot.velocity_limit * tolerance)
+    assert np.all(np.abs(q2 * b + 0.5 * q1 * db) <= aim * robot.acceleration_limit * tolerance)
+    assert np.all(np.abs(np.sqrt(b) * (q3 * b + 1.5 * q2 * db + 0.5 * q1 * ddb)) <= aim * robot.jerk_limit * tolerance)
+    p1, p2, p3 = rates.tool
+    box_acceleration = np.linalg.norm(p2 * b + 0.5 * p1 * db, axis=1)
+    box_jerk = np.linalg.norm(np.sqrt(b) * (p3 * b + 1.5 * p2 * db + 0.5 * p1 * ddb), axis=1)
+    assert np.max(box_acceleration) <= aim * cell.motion.box_acceleration_max * tolerance
+    assert np.max(box_jerk) <= aim * cell.motion.box_jerk_max * tolerance
+    # and it is quicker: somewhere the rate is well above one
+    assert np.max(b) > 1.2

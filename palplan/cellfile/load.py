@@ -108,6 +108,16 @@ def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
     return tuple(numbers)
 
 
+def _rate_range(reader: _Reader, field: str) -> tuple[float, float]:
+    """[lowest, highest]: 0 < lowest <= 1 <= highest (the old clock, rate 1, must lie within)."""
+    value = reader._lookup(field)
+    if not isinstance(value, list) or len(value) != 2:
+        raise reader.fail(field, f"must be [lowest, highest], got {value!r}")
+    lowest = _check_number(reader, f"{field}[0]", value[0], True, None, 1.0)
+    highest = _check_number(reader, f"{field}[1]", value[1], True, 1.0, None)
+    return lowest, highest
+
+
 def _check_number(reader: _Reader, field: str, value: Any, positive: bool,
                   min_value: float | None, max_value: float | None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -158,7 +168,13 @@ def load_cell(path: str | Path) -> Cell:
                             line_top_fractions=_fractions(reader, "timing.line_top_fractions"),
                             via_fractions=_fractions(reader, "timing.via_fractions"),
                             line_extensions=_increasing_positive(reader, "timing.line_extensions_m"),
-                            extended_top_fractions=_fractions(reader, "timing.extended_top_fractions"))
+                            extended_top_fractions=_fractions(reader, "timing.extended_top_fractions"),
+                            clock_aim=reader.number("timing.clock_aim", positive=True, max_value=1.0),
+                            clock_knot_spacing=reader.number("timing.clock_knot_spacing_s", positive=True),
+                            clock_rate_range=_rate_range(reader, "timing.clock_rate_range"),
+                            clock_trust=reader.number("timing.clock_trust", min_value=1.0),
+                            clock_iterations=reader.integer("timing.clock_iterations", min_value=1),
+                            clock_attempts=reader.integer("timing.clock_attempts", min_value=1))
     cell = Cell(path=shown, sha256=hashlib.sha256(raw).hexdigest(),
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",

@@ -98,6 +98,12 @@ class TimingSettings:
     via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
     line_extensions: tuple[float, ...]  # m: vertical lines also tried this much longer, straight across between them
     extended_top_fractions: tuple[float, ...]  # top speeds tried for a line made longer (it is for a quick end)
+    clock_aim: float  # fraction of every limit the new clock on the kept law's path aims at
+    clock_knot_spacing: float  # s: between the knots of the new clock's spline
+    clock_rate_range: tuple[float, float]  # the new clock's rate (old time per new time), lowest and highest
+    clock_trust: float  # each linear program's b within this factor of the last one's
+    clock_iterations: int  # linear programs per clock
+    clock_attempts: int  # clocks tried, the aim lowered around every measured peak over a limit
 
 
 @dataclass(frozen=True)

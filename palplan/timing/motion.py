@@ -5,8 +5,8 @@ The lines end (and begin) at a speed, so the transit bends away from them rather
 how fast is a choice between a quicker motion and a wider bulge away from the planned polyline.
 The plain law (lines at rest at their tops, transit stopping at every via) lies exactly on the
 collision-checked polyline; every other candidate must be quicker and collision-free. Each
-candidate is timed within every limit by timing/fit.py; the one kept is then sped up where it has
-slack, on the same path, by timing/warp.py.
+candidate is timed within every limit by timing/fit.py; the one kept is then run on a quicker clock
+along the same path, from linear programs, by timing/warp.py.
 """
 
 from __future__ import annotations

@@ -1,97 +1,244 @@
-"""Speed a fitted law up where it has slack, along the very same path.
+"""Speed a fitted law up where it has slack, along the very same path: a new clock by linear programs.
 
 A candidate's law is timed within every limit, but its bounds are lowered piece by piece for the
 worst instant of each piece: elsewhere the box and the joints run well below their limits. This
-runs the same path on a new clock u whose rate r = dt/du >= 1 follows the slack: at each old
-instant r is what the least-slack quantity allows (speed grows as r, acceleration as r^2, jerk as
-r^3), taken as the minimum over a window and smoothed, so that the rate's own change (r' and
-r'' add terms to acceleration and jerk) stays small. The new samples are measured like any
-other; where one is over a limit the rate is lowered around it and the clock rebuilt. The path
-does not change, so the vertical lines stay vertical and the transit stays where it was checked
-collision-free.
+runs the same path on a new clock u. With t the old time and b(t) = (dt/du)^2 (the squared rate,
+TOPP's path speed squared, a cubic spline in t), and ' = d/dt along the old law:
 
-With t(u) the old time: q_u = q' r, q_uu = q'' r^2 + q' r r_t (r_t = dr/dt).
+    q_u   = q' sqrt(b)
+    q_uu  = q'' b + q' b' / 2
+    q_uuu = sqrt(b) (q''' b + 3/2 q'' b' + 1/2 q' b'')
+
+Speed squared and acceleration are linear in the spline's coefficients; the jerk bound
+|q''' b + ...| <= J / sqrt(b) is made linear by the tangent of J / sqrt(b) at the last clock, which
+lies below it (the convex side), so the linear bound is the stricter one. The box's acceleration
+and jerk (vectors) are bounded along their directions at the last clock. Each linear program
+maximises the first-order gain in speed (the time is the integral of 1 / sqrt(b)) within a trust
+region around the last clock; the first starts from the old clock, b = 1.
+
+The new samples are measured like any other; where one is over a limit (between the bounded
+instants, or off the linearised directions), the aim is lowered around it and the clock solved
+again. The path does not change, so the vertical lines stay vertical and the transit stays
+where it was checked collision-free.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+import scipy.sparse as sparse
+from scipy.interpolate import BSpline, CubicSpline
+from scipy.optimize import linprog
 
 from palplan.cellfile.schema import Cell
+from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import QUANTITY_ORDER, MotionLaw, TimedMotion, peak_ratios
 
-_MAX_RATE = 1.3  # no faster than this anywhere (1.6 measured the same): the rate's change adds to acceleration and jerk
-_WINDOW_S = 0.12  # the slack is taken as its minimum over this window, then smoothed as long
-_AIM = 0.9  # of the rate the slack allows
-_ATTEMPTS = 8
+_STEP = 1e-3  # s: central differences of the law's acceleration (its jerk) and of the tool's position
+_SOLVER_SECONDS = 5.0  # a linear program that takes longer is given up (the fitted law stays)
+_NEAR = 0.6  # bounds at least this near their limits at the last clock start each program
+_ROUNDS = 20  # of constraint generation
+# The box's acceleration and jerk: within a box around their direction d at the last clock
+# (|d.v| <= _ALONG L, its two normals' |e.v| <= _ACROSS L), inside the ball |v| <= L
+_ALONG = 0.99
+_ACROSS = math.sqrt((1.0 - _ALONG**2) / 2.0)
+
+
+@dataclass(frozen=True)
+class PathRates:
+    """Derivatives along the old law at its sample times: the joints' (K, 6), the tool tip's (K, 3)."""
+
+    times: np.ndarray
+    joint: tuple[np.ndarray, np.ndarray, np.ndarray]  # q', q'', q'''
+    tool: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # p', p'', p''' (only with a box held)
 
 
 def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, holding: bool) -> TimedMotion:
     """The quicker law on the same path if one is found within every limit, else `timed`."""
-    h = cell.motion.sample_period
-    grid = np.arange(len(timed.positions)) * h  # old clock, the samples of `timed`
-    allowed = _allowed_rate(peak_ratios(robot, cell, timed.positions, holding), len(grid))
-    window = max(3, int(round(_WINDOW_S / h)))
-    for _ in range(_ATTEMPTS):
-        rate = gaussian_filter1d(minimum_filter1d(allowed, window, mode="nearest"), window / 3.0, mode="nearest")
-        rate = np.clip(np.minimum(rate, allowed * 1.02), 1.0, _MAX_RATE)
-        candidate, old_times = _resampled(law, timed, grid, rate, h)
+    settings, h = cell.timing, cell.motion.sample_period
+    rates = path_rates(robot, law, np.minimum(np.arange(len(timed.positions)) * h, law.duration), holding)
+    aim = np.full(len(rates.times), settings.clock_aim)
+    for _ in range(settings.clock_attempts):
+        clock = new_clock(robot, cell, rates, law.duration, aim)
+        if clock is None:
+            return timed
+        candidate, old_times = _resampled(law, timed, clock, h)
         if candidate.duration >= timed.duration - 1e-9:
             return timed
         ratios = peak_ratios(robot, cell, candidate.positions, holding)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
             return replace(candidate, peak_ratios=worst)
-        allowed = _lowered(allowed, ratios, old_times, h, window)
+        aim = _lowered(aim, ratios, old_times, rates.times, settings.clock_knot_spacing)
     return timed
 
 
-def _allowed_rate(ratios: dict[str, np.ndarray], count: int) -> np.ndarray:
-    """Per old sample, the rate the least-slack quantity allows."""
-    allowed = np.full(count, _MAX_RATE)
-    for name, values in ratios.items():
-        order = QUANTITY_ORDER[name]
-        at = values[1:count + 1] if len(values) == count + 1 else values[:count]  # jerk: between samples
-        allowed = np.minimum(allowed, _AIM / np.maximum(at, 1e-9) ** (1.0 / order))
-    return np.clip(allowed, 1.0, _MAX_RATE)
+def path_rates(robot: RobotModel, law: MotionLaw, times: np.ndarray, holding: bool) -> PathRates:
+    """q', q'', q''' of the law at `times` (q''' by central differences of q''), and with a box held
+    the tool tip's p', p'', p''' (central differences of its forward kinematics)."""
+    count, end = len(times), law.duration
+    offsets = np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) * _STEP
+    at = np.clip((times[None, :] + offsets[:, None]).ravel(), 0.0, end)
+    q, qd, qdd, _ = law.states(at)
+    q, qd, qdd = q.reshape(5, count, 6), qd.reshape(5, count, 6), qdd.reshape(5, count, 6)
+    # one-sided at the ends, where the clipped stencil is shorter
+    spans = (np.clip(times + _STEP, 0.0, end) - np.clip(times - _STEP, 0.0, end))[:, None]
+    joint = (qd[2], qdd[2], (qdd[3] - qdd[1]) / spans)
+    tool = None
+    if holding:
+        p = tool_positions(robot, q.reshape(-1, 6)).reshape(5, count, 3)
+        s = _STEP
+        tool = ((p[3] - p[1]) / (2 * s), (p[3] - 2 * p[2] + p[1]) / s**2,
+                (p[4] - 2 * p[3] + 2 * p[1] - p[0]) / (2 * s**3))
+    return PathRates(times, joint, tool)
 
 
-def _lowered(allowed: np.ndarray, ratios: dict[str, np.ndarray], old_times: np.ndarray, h: float,
-             window: int) -> np.ndarray:
-    """The allowed rate cut around every new sample over a limit (mapped back to the old clock)."""
-    out = allowed.copy()
+def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, aim: np.ndarray) -> BSpline | None:
+    """b(t), the squared rate of the quickest clock the linear programs find with every bound at
+    `aim` (per instant) of its limit; None if a program fails (then the old clock stays)."""
+    settings = cell.timing
+    knots = _knots(duration, settings.clock_knot_spacing)
+    basis = [sparse.csr_matrix(np.nan_to_num(BSpline(knots, np.eye(len(knots) - 4), 3, extrapolate=False)(
+        rates.times, nu))) for nu in range(3)]
+    lowest, highest = settings.clock_rate_range[0] ** 2, settings.clock_rate_range[1] ** 2
+    weights = np.gradient(rates.times)  # each instant's share of the time integral
+    coefficients = np.ones(basis[0].shape[1])  # b = 1: the B-splines sum to one
+    for _ in range(settings.clock_iterations):
+        b = basis[0] @ coefficients
+        rows, limits = _bounds(robot, cell, rates, basis, coefficients, aim)
+        trust = sparse.vstack([basis[0], -basis[0]], format="csr")
+        trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
+                                       -np.maximum(b / settings.clock_trust, lowest)])
+        gain = -(weights * b**-1.5) @ basis[0]  # d(time)/d(coefficients), halved: its direction is what counts
+        solved = _solve(gain, sparse.vstack(rows, format="csr"), np.concatenate(limits), trust, trust_limits,
+                        coefficients)
+        if solved is None:
+            return None
+        coefficients = solved
+    return BSpline(knots, coefficients, 3)
+
+
+def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust: sparse.csr_matrix,
+           trust_limits: np.ndarray, start: np.ndarray) -> np.ndarray | None:
+    """The linear program min gain.c, rows c <= limits, trust c <= trust_limits, by constraint
+    generation: most bounds are far from their limits, so it starts with those near theirs at
+    `start` and, while the solution breaks any other, adds those near their limits there (the same
+    solution as with all of them, from programs a fraction of the size)."""
+    kept = rows @ start >= _NEAR * limits
+    for _ in range(_ROUNDS):
+        result = linprog(gain, A_ub=sparse.vstack([rows[kept], trust], format="csr"),
+                         b_ub=np.concatenate([limits[kept], trust_limits]), bounds=(None, None),
+                         method="highs", options={"time_limit": _SOLVER_SECONDS})
+        if result.status != 0:
+            return None
+        values = rows @ result.x
+        if not np.any((values > limits + 1e-9 * np.maximum(np.abs(limits), 1.0)) & ~kept):
+            return result.x
+        kept |= values >= _NEAR * limits  # the broken ones and those near theirs at this solution
+    return None
+
+
+def _knots(duration: float, spacing: float) -> np.ndarray:
+    count = max(4, int(math.ceil(duration / spacing)))
+    return np.concatenate([[0.0] * 3, np.linspace(0.0, duration, count + 1), [duration] * 3])
+
+
+def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: list[sparse.csr_matrix],
+            coefficients: np.ndarray, aim: np.ndarray) -> tuple[list, list]:
+    """Rows and right-hand sides of the linear bounds at every instant, linearised at `coefficients`."""
+    b0, b1, b2 = basis
+    b, db, ddb = b0 @ coefficients, b1 @ coefficients, b2 @ coefficients
+    rows: list = []
+    limits: list = []
+
+    def scaled(c, m):
+        return sparse.diags(c) @ m
+
+    def jerk_rows(c0, c1, c2, limit):
+        """|c0 b + c1 b' + c2 b''| <= limit / sqrt(b), its right side by the tangent at the last b."""
+        expression = scaled(c0, b0) + scaled(c1, b1) + scaled(c2, b2)
+        tangent = scaled(0.5 * limit / b**1.5, b0)
+        return expression, tangent, 1.5 * limit / np.sqrt(b)
+
+    q1, q2, q3 = rates.joint
+    for j in range(q1.shape[1]):
+        if not np.any(q1[:, j]):
+            continue
+        speed, acceleration, jerk = (aim * robot.velocity_limit[j], aim * robot.acceleration_limit[j],
+                                     aim * robot.jerk_limit[j])
+        rows.append(scaled(q1[:, j] ** 2, b0))
+        limits.append(speed**2)
+        expression = scaled(q2[:, j], b0) + scaled(0.5 * q1[:, j], b1)
+        rows += [expression, -expression]
+        limits += [acceleration, acceleration]
+        expression, tangent, right = jerk_rows(q3[:, j], 1.5 * q2[:, j], 0.5 * q1[:, j], jerk)
+        rows += [expression + tangent, -expression + tangent]
+        limits += [right, right]
+    if rates.tool is not None:
+        p1, p2, p3 = rates.tool
+        acceleration = p2 * b[:, None] + 0.5 * p1 * db[:, None]
+        jerk = p3 * b[:, None] + 1.5 * p2 * db[:, None] + 0.5 * p1 * ddb[:, None]
+        box_acceleration, box_jerk = aim * cell.motion.box_acceleration_max, aim * cell.motion.box_jerk_max
+
+        def dot(u, v):
+            return np.einsum("ij,ij->i", u, v)
+
+        for axis, share in zip(_frames(acceleration), (_ALONG, _ACROSS, _ACROSS)):
+            expression = scaled(dot(axis, p2), b0) + scaled(0.5 * dot(axis, p1), b1)
+            rows += [expression, -expression]
+            limits += [share * box_acceleration] * 2
+        for axis, share in zip(_frames(jerk), (_ALONG, _ACROSS, _ACROSS)):
+            expression, tangent, right = jerk_rows(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1),
+                                                   share * box_jerk)
+            rows += [expression + tangent, -expression + tangent]
+            limits += [right, right]
+    return rows, limits
+
+
+def _frames(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row, the unit vector along `vectors` (x where one is zero) and two unit normals."""
+    norm = np.linalg.norm(vectors, axis=1)
+    along = np.where(norm[:, None] > 1e-12, vectors / np.maximum(norm, 1e-12)[:, None], [1.0, 0.0, 0.0])
+    helper = np.where(np.abs(along[:, [2]]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    first = np.cross(along, helper)
+    first /= np.linalg.norm(first, axis=1)[:, None]
+    return along, first, np.cross(along, first)
+
+
+def _lowered(aim: np.ndarray, ratios: dict[str, np.ndarray], old_times: np.ndarray, times: np.ndarray,
+             width: float) -> np.ndarray:
+    """The aim cut, over a knot spacing either side, around every new sample over a limit (mapped
+    back to the old clock), by ratio^(1/order) of its quantity."""
+    out = aim.copy()
     for name, values in ratios.items():
         order = QUANTITY_ORDER[name]
         for index in np.flatnonzero(values > 1.0):
-            centre = int(round(old_times[min(index, len(old_times) - 1)] / h))
-            lo, hi = max(0, centre - window), min(len(out), centre + window + 1)
-            out[lo:hi] = np.maximum(1.0, out[lo:hi] / (values[index] / _AIM) ** (1.0 / order))
+            centre = old_times[min(index, len(old_times) - 1)]
+            near = np.abs(times - centre) <= width
+            out[near] = np.minimum(out[near], aim[near] / values[index] ** (1.0 / order))
     return out
 
 
-def _resampled(law: MotionLaw, timed: TimedMotion, grid: np.ndarray, rate: np.ndarray, h: float):
-    """The law on the new clock u (du = dt / r), sampled every h; and the old time of each sample."""
-    spline = CubicSpline(grid, rate, bc_type="clamped")  # r(t): C2, so the jerk stays continuous
-    fine = np.linspace(0.0, grid[-1], 8 * len(grid))
-    new_clock = np.concatenate([[0.0], np.cumsum(np.diff(fine) / (0.5 * (spline(fine[1:]) + spline(fine[:-1]))))])
-    end = float(np.interp(timed.duration, fine, new_clock))
+def _resampled(law: MotionLaw, timed: TimedMotion, clock: BSpline, h: float) -> tuple[TimedMotion, np.ndarray]:
+    """The law on the new clock u (du = dt / sqrt(b)), sampled every h; and the old time of each sample."""
+    fine = np.linspace(0.0, timed.duration, 8 * len(timed.positions))
+    slowness = 1.0 / np.sqrt(clock(fine))
+    new_times = np.concatenate([[0.0], np.cumsum(np.diff(fine) * 0.5 * (slowness[1:] + slowness[:-1]))])
+    end = float(new_times[-1])
     count = int(math.ceil(end / h - 1e-9)) + 1
     u = np.arange(count) * h
-    t = np.minimum(CubicSpline(new_clock, fine)(u), timed.duration)  # C2: no kinks for the jerk to see
+    t = np.clip(CubicSpline(new_times, fine)(u), 0.0, timed.duration)  # C2: no kinks for the jerk to see
     q, qd, qdd, _ = law.states(t)
-    r, r_t = spline(t)[:, None], spline(t, 1)[:, None]
-    velocities = qd * r
-    accelerations = qdd * r * r + qd * r * r_t
+    b, db = clock(t)[:, None], clock(t, 1)[:, None]
+    velocities = qd * np.sqrt(b)
+    accelerations = qdd * b + 0.5 * qd * db
     past = u >= end
     velocities[past] = 0.0
     accelerations[past] = 0.0
-    spans = tuple((kind, float(np.interp(t0, fine, new_clock)), float(np.interp(t1, fine, new_clock)))
+    spans = tuple((kind, float(np.interp(t0, fine, new_times)), float(np.interp(t1, fine, new_times)))
                   for kind, t0, t1 in timed.spans)
     resampled = TimedMotion(positions=q, velocities=velocities, accelerations=accelerations, spans=spans,
                             duration=end, candidate=timed.candidate, attempts=timed.attempts, peak_ratios={})
