@@ -35,10 +35,11 @@ from scipy.optimize import linprog
 from palplan.cellfile.schema import Cell
 from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import QUANTITY_ORDER, MotionLaw, TimedMotion, peak_ratios
+from palplan.timing.fit import MotionLaw, TimedMotion, peak_ratios
 
 _STEP = 1e-3  # s: central differences of the law's acceleration (its jerk) and of the tool's position
 _SOLVER_SECONDS = 5.0  # a linear program that takes longer is given up (the fitted law stays)
+_CUT = 0.98  # an aim lowered around a peak over a limit: by the ratio, and this
 _NEAR = 0.6  # bounds at least this near their limits at the last clock start each program
 _ROUNDS = 20  # of constraint generation
 # The box's acceleration and jerk: within a box around their direction d at the last clock
@@ -59,7 +60,8 @@ class PathRates:
 def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, holding: bool) -> TimedMotion:
     """The quicker law on the same path if one is found within every limit, else `timed`."""
     settings, h = cell.timing, cell.motion.sample_period
-    rates = path_rates(robot, law, np.minimum(np.arange(len(timed.positions)) * h, law.duration), holding)
+    instants = np.append(np.arange(0.0, law.duration, h), law.duration)  # a coarser grid misses peaks
+    rates = path_rates(robot, law, instants, holding)
     aim = np.full(len(rates.times), settings.clock_aim)
     for _ in range(settings.clock_attempts):
         clock = new_clock(robot, cell, rates, law.duration, aim)
@@ -101,24 +103,54 @@ def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, 
     `aim` (per instant) of its limit; None if a program fails (then the old clock stays)."""
     settings = cell.timing
     knots = _knots(duration, settings.clock_knot_spacing)
-    basis = [sparse.csr_matrix(np.nan_to_num(BSpline(knots, np.eye(len(knots) - 4), 3, extrapolate=False)(
-        rates.times, nu))) for nu in range(3)]
+    basis = _Basis.at(knots, rates.times)
     lowest, highest = settings.clock_rate_range[0] ** 2, settings.clock_rate_range[1] ** 2
     weights = np.gradient(rates.times)  # each instant's share of the time integral
-    coefficients = np.ones(basis[0].shape[1])  # b = 1: the B-splines sum to one
+    coefficients = np.ones(basis.count)  # b = 1: the B-splines sum to one
     for _ in range(settings.clock_iterations):
-        b = basis[0] @ coefficients
-        rows, limits = _bounds(robot, cell, rates, basis, coefficients, aim)
-        trust = sparse.vstack([basis[0], -basis[0]], format="csr")
+        b = basis.evaluate(coefficients, 0)
+        blocks, limits = _bounds(robot, cell, rates, basis, coefficients, aim)
+        trust = basis.matrix([basis.values[0], -basis.values[0]])
         trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
                                        -np.maximum(b / settings.clock_trust, lowest)])
-        gain = -(weights * b**-1.5) @ basis[0]  # d(time)/d(coefficients), halved: its direction is what counts
-        solved = _solve(gain, sparse.vstack(rows, format="csr"), np.concatenate(limits), trust, trust_limits,
-                        coefficients)
+        gain = -basis.matrix([basis.values[0]]).T @ (weights * b**-1.5)  # d(time)/d(coefficients), halved
+        solved = _solve(gain, basis.matrix(blocks), np.concatenate(limits), trust, trust_limits, coefficients)
         if solved is None:
             return None
         coefficients = solved
     return BSpline(knots, coefficients, 3)
+
+
+@dataclass(frozen=True)
+class _Basis:
+    """The cubic B-splines at every instant: four are non-zero there, from column `first`."""
+
+    values: np.ndarray  # (3, K, 4): value, first and second derivative of those four
+    first: np.ndarray  # (K,)
+    count: int  # coefficients in all
+
+    @staticmethod
+    def at(knots: np.ndarray, times: np.ndarray) -> _Basis:
+        count = len(knots) - 4
+        first = np.clip(np.searchsorted(knots, times, side="right") - 4, 0, count - 4)
+        columns = first[:, None] + np.arange(4)
+        every = BSpline(knots, np.eye(count), 3, extrapolate=False)
+        values = np.stack([np.take_along_axis(np.nan_to_num(every(times, nu)), columns, axis=1) for nu in range(3)])
+        return _Basis(values, first, count)
+
+    def evaluate(self, coefficients: np.ndarray, nu: int) -> np.ndarray:
+        return np.sum(self.values[nu] * coefficients[self.first[:, None] + np.arange(4)], axis=1)
+
+    def rows(self, c0: np.ndarray, c1: np.ndarray, c2: np.ndarray | None = None) -> np.ndarray:
+        """(K, 4) values of the rows c0 b + c1 b' + c2 b'' (per instant)."""
+        out = c0[:, None] * self.values[0] + c1[:, None] * self.values[1]
+        return out if c2 is None else out + c2[:, None] * self.values[2]
+
+    def matrix(self, blocks: list[np.ndarray]) -> sparse.csr_matrix:
+        """The blocks of rows (each (K, 4)) one under the other, as one sparse matrix."""
+        data = np.concatenate(blocks).ravel()
+        columns = np.tile((self.first[:, None] + np.arange(4)).ravel(), len(blocks))
+        return sparse.csr_matrix((data, columns, np.arange(0, len(data) + 1, 4)), shape=(len(data) // 4, self.count))
 
 
 def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust: sparse.csr_matrix,
@@ -146,56 +178,43 @@ def _knots(duration: float, spacing: float) -> np.ndarray:
     return np.concatenate([[0.0] * 3, np.linspace(0.0, duration, count + 1), [duration] * 3])
 
 
-def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: list[sparse.csr_matrix],
-            coefficients: np.ndarray, aim: np.ndarray) -> tuple[list, list]:
-    """Rows and right-hand sides of the linear bounds at every instant, linearised at `coefficients`."""
-    b0, b1, b2 = basis
-    b, db, ddb = b0 @ coefficients, b1 @ coefficients, b2 @ coefficients
-    rows: list = []
-    limits: list = []
+def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: _Basis, coefficients: np.ndarray,
+            aim: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Blocks of rows (basis.rows) and their right-hand sides: the bounds at every instant,
+    linearised at `coefficients`."""
+    b, db, ddb = (basis.evaluate(coefficients, nu) for nu in range(3))
+    blocks: list[np.ndarray] = []
+    limits: list[np.ndarray] = []
 
-    def scaled(c, m):
-        return sparse.diags(c) @ m
+    def both_signs(expression: np.ndarray, limit: np.ndarray, tangent: np.ndarray | float = 0.0) -> None:
+        blocks.extend([expression + tangent, -expression + tangent])
+        limits.extend([np.broadcast_to(limit, len(b))] * 2)
 
-    def jerk_rows(c0, c1, c2, limit):
+    def jerk(c0, c1, c2, limit) -> None:
         """|c0 b + c1 b' + c2 b''| <= limit / sqrt(b), its right side by the tangent at the last b."""
-        expression = scaled(c0, b0) + scaled(c1, b1) + scaled(c2, b2)
-        tangent = scaled(0.5 * limit / b**1.5, b0)
-        return expression, tangent, 1.5 * limit / np.sqrt(b)
+        both_signs(basis.rows(c0, c1, c2), 1.5 * limit / np.sqrt(b), basis.rows(0.5 * limit / b**1.5, 0.0 * b))
 
     q1, q2, q3 = rates.joint
     for j in range(q1.shape[1]):
         if not np.any(q1[:, j]):
             continue
-        speed, acceleration, jerk = (aim * robot.velocity_limit[j], aim * robot.acceleration_limit[j],
-                                     aim * robot.jerk_limit[j])
-        rows.append(scaled(q1[:, j] ** 2, b0))
-        limits.append(speed**2)
-        expression = scaled(q2[:, j], b0) + scaled(0.5 * q1[:, j], b1)
-        rows += [expression, -expression]
-        limits += [acceleration, acceleration]
-        expression, tangent, right = jerk_rows(q3[:, j], 1.5 * q2[:, j], 0.5 * q1[:, j], jerk)
-        rows += [expression + tangent, -expression + tangent]
-        limits += [right, right]
+        blocks.append(basis.rows(q1[:, j] ** 2, 0.0 * b))
+        limits.append((aim * robot.velocity_limit[j]) ** 2)
+        both_signs(basis.rows(q2[:, j], 0.5 * q1[:, j]), aim * robot.acceleration_limit[j])
+        jerk(q3[:, j], 1.5 * q2[:, j], 0.5 * q1[:, j], aim * robot.jerk_limit[j])
     if rates.tool is not None:
         p1, p2, p3 = rates.tool
         acceleration = p2 * b[:, None] + 0.5 * p1 * db[:, None]
-        jerk = p3 * b[:, None] + 1.5 * p2 * db[:, None] + 0.5 * p1 * ddb[:, None]
-        box_acceleration, box_jerk = aim * cell.motion.box_acceleration_max, aim * cell.motion.box_jerk_max
+        jerk_now = p3 * b[:, None] + 1.5 * p2 * db[:, None] + 0.5 * p1 * ddb[:, None]
 
         def dot(u, v):
             return np.einsum("ij,ij->i", u, v)
 
         for axis, share in zip(_frames(acceleration), (_ALONG, _ACROSS, _ACROSS)):
-            expression = scaled(dot(axis, p2), b0) + scaled(0.5 * dot(axis, p1), b1)
-            rows += [expression, -expression]
-            limits += [share * box_acceleration] * 2
-        for axis, share in zip(_frames(jerk), (_ALONG, _ACROSS, _ACROSS)):
-            expression, tangent, right = jerk_rows(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1),
-                                                   share * box_jerk)
-            rows += [expression + tangent, -expression + tangent]
-            limits += [right, right]
-    return rows, limits
+            both_signs(basis.rows(dot(axis, p2), 0.5 * dot(axis, p1)), share * aim * cell.motion.box_acceleration_max)
+        for axis, share in zip(_frames(jerk_now), (_ALONG, _ACROSS, _ACROSS)):
+            jerk(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1), share * aim * cell.motion.box_jerk_max)
+    return blocks, limits
 
 
 def _frames(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -211,14 +230,13 @@ def _frames(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _lowered(aim: np.ndarray, ratios: dict[str, np.ndarray], old_times: np.ndarray, times: np.ndarray,
              width: float) -> np.ndarray:
     """The aim cut, over a knot spacing either side, around every new sample over a limit (mapped
-    back to the old clock), by ratio^(1/order) of its quantity."""
+    back to the old clock), by its ratio and a little more: each bound is linear in its aim."""
     out = aim.copy()
-    for name, values in ratios.items():
-        order = QUANTITY_ORDER[name]
+    for values in ratios.values():
         for index in np.flatnonzero(values > 1.0):
             centre = old_times[min(index, len(old_times) - 1)]
             near = np.abs(times - centre) <= width
-            out[near] = np.minimum(out[near], aim[near] / values[index] ** (1.0 / order))
+            out[near] = np.minimum(out[near], aim[near] * _CUT / values[index])
     return out
 
 
