@@ -107,6 +107,7 @@ def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, 
     lowest, highest = settings.clock_rate_range[0] ** 2, settings.clock_rate_range[1] ** 2
     weights = np.gradient(rates.times)  # each instant's share of the time integral
     coefficients = np.ones(basis.count)  # b = 1: the B-splines sum to one
+    active = None  # the bounds the last program needed: the same rows in the next
     for _ in range(settings.clock_iterations):
         b = basis.evaluate(coefficients, 0)
         blocks, limits = _bounds(robot, cell, rates, basis, coefficients, aim)
@@ -114,10 +115,12 @@ def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, 
         trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
                                        -np.maximum(b / settings.clock_trust, lowest)])
         gain = -basis.matrix([basis.values[0]]).T @ (weights * b**-1.5)  # d(time)/d(coefficients), halved
-        solved = _solve(gain, basis.matrix(blocks), np.concatenate(limits), trust, trust_limits, coefficients)
+        rows, right = basis.matrix(blocks), np.concatenate(limits)
+        kept = rows @ coefficients >= _NEAR * right
+        solved = _solve(gain, rows, right, trust, trust_limits, kept if active is None else kept | active)
         if solved is None:
             return None
-        coefficients = solved
+        coefficients, active = solved
     return BSpline(knots, coefficients, 3)
 
 
@@ -154,12 +157,11 @@ class _Basis:
 
 
 def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust: sparse.csr_matrix,
-           trust_limits: np.ndarray, start: np.ndarray) -> np.ndarray | None:
+           trust_limits: np.ndarray, kept: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The linear program min gain.c, rows c <= limits, trust c <= trust_limits, by constraint
-    generation: most bounds are far from their limits, so it starts with those near theirs at
-    `start` and, while the solution breaks any other, adds those near their limits there (the same
-    solution as with all of them, from programs a fraction of the size)."""
-    kept = rows @ start >= _NEAR * limits
+    generation: most bounds are far from their limits, so it starts with the `kept` rows and,
+    while the solution breaks any other, adds those near their limits there (the same solution as
+    with all of them, from programs a fraction of the size). The solution and the rows it needed."""
     for _ in range(_ROUNDS):
         result = linprog(gain, A_ub=sparse.vstack([rows[kept], trust], format="csr"),
                          b_ub=np.concatenate([limits[kept], trust_limits]), bounds=(None, None),
@@ -168,8 +170,8 @@ def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust:
             return None
         values = rows @ result.x
         if not np.any((values > limits + 1e-9 * np.maximum(np.abs(limits), 1.0)) & ~kept):
-            return result.x
-        kept |= values >= _NEAR * limits  # the broken ones and those near theirs at this solution
+            return result.x, kept
+        kept = kept | (values >= _NEAR * limits)  # the broken ones and those near theirs at this solution
     return None
 
 
