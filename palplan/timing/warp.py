@@ -27,10 +27,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import highspy
 import numpy as np
 import scipy.sparse as sparse
 from scipy.interpolate import BSpline, CubicSpline
-from scipy.optimize import linprog
 
 from palplan.cellfile.schema import Cell
 from palplan.robot.kinematics import tool_positions
@@ -160,18 +160,35 @@ def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust:
            trust_limits: np.ndarray, kept: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The linear program min gain.c, rows c <= limits, trust c <= trust_limits, by constraint
     generation: most bounds are far from their limits, so it starts with the `kept` rows and,
-    while the solution breaks any other, adds those near their limits there (the same solution as
-    with all of them, from programs a fraction of the size). The solution and the rows it needed."""
+    while the solution breaks any other, adds those near their limits there and goes on from the
+    last basis (the same solution as with all of them, from programs a fraction of the size).
+    The solution and the rows it needed."""
+    # the core class: output off before anything else, so HiGHS prints nothing at all (the
+    # wrapper class highspy.Highs prints a banner when it is made)
+    solver = highspy._Highs()
+    solver.setOptionValue("output_flag", False)
+    solver.setOptionValue("time_limit", _SOLVER_SECONDS)
+    count = len(gain)
+    solver.addVars(count, np.full(count, -highspy.kHighsInf), np.full(count, highspy.kHighsInf))
+    solver.changeColsCost(count, np.arange(count, dtype=np.int32), gain)
+
+    def add(matrix: sparse.csr_matrix, upper: np.ndarray) -> None:
+        solver.addRows(matrix.shape[0], np.full(matrix.shape[0], -highspy.kHighsInf), upper, matrix.nnz,
+                       matrix.indptr[:-1].astype(np.int32), matrix.indices.astype(np.int32), matrix.data)
+
+    add(trust, trust_limits)
+    add(rows[kept], limits[kept])
     for _ in range(_ROUNDS):
-        result = linprog(gain, A_ub=sparse.vstack([rows[kept], trust], format="csr"),
-                         b_ub=np.concatenate([limits[kept], trust_limits]), bounds=(None, None),
-                         method="highs", options={"time_limit": _SOLVER_SECONDS})
-        if result.status != 0:
+        solver.run()
+        if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             return None
-        values = rows @ result.x
+        solution = np.array(solver.getSolution().col_value)
+        values = rows @ solution
         if not np.any((values > limits + 1e-9 * np.maximum(np.abs(limits), 1.0)) & ~kept):
-            return result.x, kept
-        kept = kept | (values >= _NEAR * limits)  # the broken ones and those near theirs at this solution
+            return solution, kept
+        more = (values >= _NEAR * limits) & ~kept  # the broken ones and those near theirs at this solution
+        add(rows[more], limits[more])
+        kept = kept | more
     return None
 
 
