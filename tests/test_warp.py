@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
 from palplan.cellfile.pattern import box_tasks
@@ -80,22 +82,43 @@ def test_the_clock_keeps_every_bound_at_its_instants(robot, cell, held_motion):
     true jerk with sqrt(b), the box's vectors' norms): each within the aim, so the linearisations
     (the jerk's tangent, the box's frames) err on the safe side."""
     timed, law = held_motion
-    h, aim = cell.motion.sample_period, cell.timing.clock_aim
-    rates = path_rates(robot, law, np.minimum(np.arange(len(timed.positions)) * h, law.duration), True)
-    clock = new_clock(robot, cell, rates, law.duration, np.full(len(rates.times), aim))
+    clock = _bounded_clock(robot, cell, law, np.full(len(_instants(cell, law)), cell.timing.clock_aim))
+    # and it is quicker: somewhere the rate is well above one
+    assert np.max(clock(_instants(cell, law))) > 1.2
+
+
+@settings(max_examples=8, deadline=None)
+@given(aim=st.floats(0.8, 1.0), dip_at=st.floats(0.0, 1.0), dip=st.floats(0.82, 1.0))
+def test_any_aim_is_kept_at_every_instant(robot, cell, held_motion, aim, dip_at, dip):
+    """Aims as the retries make them (one level, lowered further around one instant by up to a
+    peak ratio of 1.2), all reachable within the first program's trust region (b >= 1 / trust)."""
+    timed, law = held_motion
+    times = _instants(cell, law)
+    aims = np.full(len(times), aim)
+    aims[np.abs(times - dip_at * law.duration) <= cell.timing.clock_knot_spacing] *= dip
+    _bounded_clock(robot, cell, law, aims)
+
+
+def _instants(cell, law):
+    return np.append(np.arange(0.0, law.duration, cell.motion.sample_period), law.duration)
+
+
+def _bounded_clock(robot, cell, law, aims):
+    """The clock for these aims, after checking every bound at every instant, exactly."""
+    rates = path_rates(robot, law, _instants(cell, law), True)
+    clock = new_clock(robot, cell, rates, law.duration, aims)
     assert clock is not None
     b, db, ddb = (clock(rates.times, nu)[:, None] for nu in range(3))
     low, high = cell.timing.clock_rate_range
     assert np.all(b >= low**2 - 1e-9) and np.all(b <= high**2 + 1e-9)
-    tolerance = 1 + 1e-6
+    aim = aims[:, None] * (1 + 1e-6)
     q1, q2, q3 = rates.joint
-    assert np.all(np.abs(q1 * np.sqrt(b)) <= aim * robot.velocity_limit * tolerance)
-    assert np.all(np.abs(q2 * b + 0.5 * q1 * db) <= aim * robot.acceleration_limit * tolerance)
-    assert np.all(np.abs(np.sqrt(b) * (q3 * b + 1.5 * q2 * db + 0.5 * q1 * ddb)) <= aim * robot.jerk_limit * tolerance)
+    assert np.all(np.abs(q1 * np.sqrt(b)) <= aim * robot.velocity_limit)
+    assert np.all(np.abs(q2 * b + 0.5 * q1 * db) <= aim * robot.acceleration_limit)
+    assert np.all(np.abs(np.sqrt(b) * (q3 * b + 1.5 * q2 * db + 0.5 * q1 * ddb)) <= aim * robot.jerk_limit)
     p1, p2, p3 = rates.tool
     box_acceleration = np.linalg.norm(p2 * b + 0.5 * p1 * db, axis=1)
     box_jerk = np.linalg.norm(np.sqrt(b) * (p3 * b + 1.5 * p2 * db + 0.5 * p1 * ddb), axis=1)
-    assert np.max(box_acceleration) <= aim * cell.motion.box_acceleration_max * tolerance
-    assert np.max(box_jerk) <= aim * cell.motion.box_jerk_max * tolerance
-    # and it is quicker: somewhere the rate is well above one
-    assert np.max(b) > 1.2
+    assert np.all(box_acceleration <= aim[:, 0] * cell.motion.box_acceleration_max)
+    assert np.all(box_jerk <= aim[:, 0] * cell.motion.box_jerk_max)
+    return clock
