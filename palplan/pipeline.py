@@ -60,7 +60,9 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
                   max_step: float) -> list[TimedMotion]:
     """Each motion's time law, the unique ones shared with the other core; a repeated path has
     the same time law as the first."""
-    unique = [i for i, m in enumerate(motions) if m.reuses is None]
+    # the motions holding a box first: their laws take longest (the box's bounds), and the
+    # shorter ones left for last keep both cores busy to the end
+    unique = sorted((i for i, m in enumerate(motions) if m.reuses is None), key=lambda i: motions[i].held is None)
 
     def time_one(index: int) -> TimedMotion:
         m = motions[index]
