@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
+import pytest
 
 from palplan.cellfile.pattern import box_tasks
 from palplan.cli import main
@@ -144,3 +147,23 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tm
     np.savetxt(dipped, data, delimiter=",", header=header, comments="", fmt="%.12g")
     clearance = next(c for c in validate_file(str(dipped), cell.path).checks if c.name == "clearance")
     assert not clearance.ok and float(clearance.where.split("t=")[1].split(" s")[0]) > release.time
+
+
+@pytest.mark.parametrize("box_limits", [(3.0, 30.0), (8.0, 100.0)])
+def test_other_box_limits_plan_within_every_check(cell_copy, box_limits):
+    """Stricter and looser box limits: every check passes. The stricter pair once failed: the new
+    clock sped up the descent onto a box to be grasped, and the validator counts the box's jerk
+    over the differences that reach the arrival sample."""
+    from palplan.pipeline import plan
+
+    acceleration, jerk = box_limits
+    text = cell_copy.read_text()
+    text = re.sub(r"^box_acceleration_max_m_s2 = [0-9.]+", f"box_acceleration_max_m_s2 = {acceleration}", text,
+                  flags=re.M)
+    text = re.sub(r"^box_jerk_max_m_s3 = [0-9.]+", f"box_jerk_max_m_s3 = {jerk}", text, flags=re.M)
+    cell_copy.write_text(text)
+    result = plan(str(cell_copy))  # raises PlanningError if a check fails
+    assert all(c.ok for c in result.checks)
+    assert result.cell.motion.box_jerk_max == jerk
+    box = {c.name: c for c in result.checks}
+    assert box["box jerk"].worst <= jerk and box["box acceleration"].worst <= acceleration

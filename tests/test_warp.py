@@ -12,7 +12,7 @@ from palplan.cellfile.pattern import box_tasks
 from palplan.collision.fast import FastWorld
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import level_subspace
-from palplan.robot.kinematics import tool_acceleration
+from palplan.robot.kinematics import tool_positions
 from palplan.timing.fit import fit_limits, peak_ratios, setup_candidates
 from palplan.timing.warp import _knots, _resampled, new_clock, path_rates, warped
 from palplan.validate.derivatives import fd_acceleration, fd_velocity
@@ -65,16 +65,26 @@ def test_the_warped_law_is_quicker_on_the_same_path_within_every_limit(robot, ce
     assert quicker.spans[0][1] == 0.0 and abs(quicker.spans[-1][2] - quicker.duration) < 1e-9
 
 
-def test_path_rates_match_pinocchios_tool_acceleration(robot, held_motion):
-    """p'' from central differences of the forward kinematics against J q'' + Jdot q' (pinocchio)."""
+def test_path_rates_match_finite_differences_of_the_tool_positions(robot, held_motion):
+    """The tool's velocity and classical acceleration (pinocchio) and its jerk against central
+    differences of the forward kinematics of positions alone."""
     timed, law = held_motion
     times = np.linspace(0.05, law.duration - 0.05, 40)
-    rates = path_rates(robot, law, times, holding=True)
+    rates = path_rates(robot, law, times, np.ones(len(times), dtype=bool))
     _, qd, qdd, _ = law.states(times)
     q1, q2, _ = rates.joint
     assert np.allclose(q1, qd) and np.allclose(q2, qdd)
-    expected = np.array([tool_acceleration(robot, q, v, a) for q, v, a in zip(law.states(times)[0], qd, qdd)])
-    assert np.max(np.abs(rates.tool[1] - expected)) < 1e-3 * max(1.0, float(np.max(np.abs(expected))))
+    step = 1e-3
+    p = [tool_positions(robot, law.states(times + k * step)[0]) for k in (-2, -1, 0, 1, 2)]
+    velocity = (p[3] - p[1]) / (2 * step)
+    acceleration = (p[3] - 2 * p[2] + p[1]) / step**2
+    jerk = (p[4] - 2 * p[3] + 2 * p[1] - p[0]) / (2 * step**3)
+    tool_velocity, tool_acceleration, tool_jerk = rates.tool
+    assert np.max(np.abs(tool_velocity - velocity)) < 1e-4
+    assert np.max(np.abs(tool_acceleration - acceleration)) < 1e-2
+    # the law's jerk is piecewise constant: compare where the stencils see no switch
+    close = np.linalg.norm(tool_jerk - jerk, axis=1) < 0.05 * np.maximum(1.0, np.linalg.norm(jerk, axis=1))
+    assert np.mean(close) > 0.8
 
 
 def test_the_clock_keeps_every_bound_at_its_instants(robot, cell, held_motion):
@@ -105,7 +115,7 @@ def _instants(cell, law):
 
 def _bounded_clock(robot, cell, law, aims):
     """The clock for these aims, after checking every bound at every instant, exactly."""
-    rates = path_rates(robot, law, _instants(cell, law), True)
+    rates = path_rates(robot, law, _instants(cell, law), np.ones(len(_instants(cell, law)), dtype=bool))
     clock = new_clock(robot, cell, rates, law.duration, aims)
     assert clock is not None
     b, db, ddb = (clock(rates.times, nu)[:, None] for nu in range(3))

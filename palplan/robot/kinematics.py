@@ -40,6 +40,19 @@ def tool_acceleration(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.
     return pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.tool_frame_id, _WORLD).linear.copy()
 
 
+def tool_rates(robot: RobotModel, qs: np.ndarray, qds: np.ndarray, qdds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) linear velocities and (N, 3) classical accelerations of the tool-frame origin, world
+    axes, for (N, 6) joint positions, velocities and accelerations."""
+    velocities, accelerations = np.empty((len(qs), 3)), np.empty((len(qs), 3))
+    model, data, frame = robot.model, robot.data, robot.tool_frame_id
+    for k, (q, v, a) in enumerate(zip(np.asarray(qs, dtype=float), np.asarray(qds, dtype=float),
+                                      np.asarray(qdds, dtype=float))):
+        pin.forwardKinematics(model, data, q, v, a)
+        velocities[k] = pin.getFrameVelocity(model, data, frame, _WORLD).linear
+        accelerations[k] = pin.getFrameClassicalAcceleration(model, data, frame, _WORLD).linear
+    return velocities, accelerations
+
+
 def tool_positions(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
     """(N, 3) tool positions for (N, 6) configurations."""
     out = np.empty((len(qs), 3))

@@ -33,13 +33,14 @@ import scipy.sparse as sparse
 from scipy.interpolate import BSpline, CubicSpline
 
 from palplan.cellfile.schema import Cell
-from palplan.robot.kinematics import tool_positions
+from palplan.robot.kinematics import tool_rates
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import MotionLaw, TimedMotion, peak_ratios
 
-_STEP = 1e-3  # s: central differences of the law's acceleration (its jerk) and of the tool's position
+_STEP = 1e-3  # s: central differences of the law's and the tool's accelerations (their jerks)
 _SOLVER_SECONDS = 5.0  # a linear program that takes longer is given up (the fitted law stays)
 _CUT = 0.98  # an aim lowered around a peak over a limit: by the ratio, and this
+_ARRIVAL = 3  # last samples whose differences count for the box of a grasp
 _NEAR = 0.6  # bounds at least this near their limits at the last clock start each program
 _ROUNDS = 20  # of constraint generation
 # The box's acceleration and jerk: within a box around their direction d at the last clock
@@ -50,18 +51,24 @@ _ACROSS = math.sqrt((1.0 - _ALONG**2) / 2.0)
 
 @dataclass(frozen=True)
 class PathRates:
-    """Derivatives along the old law at its sample times: the joints' (K, 6), the tool tip's (K, 3)."""
+    """Derivatives along the old law at its instants: the joints' (K, 6), the tool tip's (K, 3)."""
 
     times: np.ndarray
     joint: tuple[np.ndarray, np.ndarray, np.ndarray]  # q', q'', q'''
-    tool: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # p', p'', p''' (only with a box held)
+    tool: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # p', p'', p''' (only where the box counts)
+    box_at: np.ndarray | None = None  # (K,) the instants where the box's bounds apply
 
 
-def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, holding: bool) -> TimedMotion:
-    """The quicker law on the same path if one is found within every limit, else `timed`."""
+def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, holding: bool,
+           ends_at_grasp: bool = False) -> TimedMotion:
+    """The quicker law on the same path if one is found within every limit, else `timed`.
+    ends_at_grasp: the box counts from the arrival sample on, so the box's limits hold over the
+    motion's last samples too (the validator counts the differences that reach the arrival)."""
     settings, h = cell.timing, cell.motion.sample_period
     instants = np.append(np.arange(0.0, law.duration, h), law.duration)  # a coarser grid misses peaks
-    rates = path_rates(robot, law, instants, holding)
+    box_at = np.ones(len(instants), dtype=bool) if holding else (
+        instants >= law.duration - settings.clock_knot_spacing if ends_at_grasp else None)
+    rates = path_rates(robot, law, instants, box_at)
     aim = np.full(len(rates.times), settings.clock_aim)
     for _ in range(settings.clock_attempts):
         clock = new_clock(robot, cell, rates, law.duration, aim)
@@ -70,7 +77,10 @@ def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, ho
         candidate, old_times = _resampled(law, timed, clock, h)
         if candidate.duration >= timed.duration - 1e-9:
             return timed
-        ratios = peak_ratios(robot, cell, candidate.positions, holding)
+        ratios = peak_ratios(robot, cell, candidate.positions, holding or ends_at_grasp)
+        if not holding and ends_at_grasp:
+            for name in ("box acceleration", "box jerk"):  # only where the box counts: the last samples
+                ratios[name] = np.where(np.arange(len(ratios[name])) >= len(ratios[name]) - _ARRIVAL, ratios[name], 0.0)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
             return replace(candidate, peak_ratios=worst)
@@ -78,24 +88,22 @@ def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, ho
     return timed
 
 
-def path_rates(robot: RobotModel, law: MotionLaw, times: np.ndarray, holding: bool) -> PathRates:
-    """q', q'', q''' of the law at `times` (q''' by central differences of q''), and with a box held
-    the tool tip's p', p'', p''' (central differences of its forward kinematics)."""
+def path_rates(robot: RobotModel, law: MotionLaw, times: np.ndarray, box_at: np.ndarray | None) -> PathRates:
+    """q', q'', q''' of the law at `times`, and where box_at the tool tip's p', p'', p''' (its
+    velocity and classical acceleration from pinocchio); the third derivatives by central
+    differences of the second, one-sided at the law's ends (the stencil clipped to the law)."""
     count, end = len(times), law.duration
-    offsets = np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) * _STEP
-    at = np.clip((times[None, :] + offsets[:, None]).ravel(), 0.0, end)
-    q, qd, qdd, _ = law.states(at)
-    q, qd, qdd = q.reshape(5, count, 6), qd.reshape(5, count, 6), qdd.reshape(5, count, 6)
-    # one-sided at the ends, where the clipped stencil is shorter
-    spans = (np.clip(times + _STEP, 0.0, end) - np.clip(times - _STEP, 0.0, end))[:, None]
-    joint = (qd[2], qdd[2], (qdd[3] - qdd[1]) / spans)
+    before, after = np.clip(times - _STEP, 0.0, end), np.clip(times + _STEP, 0.0, end)
+    q, qd, qdd, _ = law.states(np.concatenate([before, times, after]))
+    q, qd, qdd = q.reshape(3, count, 6), qd.reshape(3, count, 6), qdd.reshape(3, count, 6)
+    spans = (after - before)[:, None]
+    joint = (qd[1], qdd[1], (qdd[2] - qdd[0]) / spans)
     tool = None
-    if holding:
-        p = tool_positions(robot, q.reshape(-1, 6)).reshape(5, count, 3)
-        s = _STEP
-        tool = ((p[3] - p[1]) / (2 * s), (p[3] - 2 * p[2] + p[1]) / s**2,
-                (p[4] - 2 * p[3] + 2 * p[1] - p[0]) / (2 * s**3))
-    return PathRates(times, joint, tool)
+    if box_at is not None:
+        velocity, acceleration = tool_rates(robot, q.reshape(-1, 6), qd.reshape(-1, 6), qdd.reshape(-1, 6))
+        velocity, acceleration = velocity.reshape(3, count, 3), acceleration.reshape(3, count, 3)
+        tool = (velocity[1], acceleration[1], (acceleration[2] - acceleration[0]) / spans)
+    return PathRates(times, joint, tool, box_at)
 
 
 def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, aim: np.ndarray) -> BSpline | None:
@@ -225,6 +233,8 @@ def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: _Basis, coef
         p1, p2, p3 = rates.tool
         acceleration = p2 * b[:, None] + 0.5 * p1 * db[:, None]
         jerk_now = p3 * b[:, None] + 1.5 * p2 * db[:, None] + 0.5 * p1 * ddb[:, None]
+        counts = rates.box_at.astype(float)  # 0: a row 0 <= 1 where the box does not count
+        first = len(blocks)
 
         def dot(u, v):
             return np.einsum("ij,ij->i", u, v)
@@ -233,6 +243,9 @@ def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: _Basis, coef
             both_signs(basis.rows(dot(axis, p2), 0.5 * dot(axis, p1)), share * aim * cell.motion.box_acceleration_max)
         for axis, share in zip(_frames(jerk_now), (_ALONG, _ACROSS, _ACROSS)):
             jerk(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1), share * aim * cell.motion.box_jerk_max)
+        for i in range(first, len(blocks)):
+            blocks[i] = blocks[i] * counts[:, None]
+            limits[i] = np.where(rates.box_at, limits[i], 1.0)
     return blocks, limits
 
 
