@@ -66,10 +66,9 @@ def one_run(cell: str, pallets: int, count_checks: bool = False) -> dict:
             for name, entry in counters.items():
                 entry[0].valid = originals[name]
     wall = time.perf_counter() - began
-    # up to the checked and exported trajectory: all but the plots the parent draws or waits for
-    # once its export is done
-    stages = result.stage_seconds
-    exported = wall - stages.get("plots (this core, after export)", stages.get("plots", 0.0))
+    # up to the checked and exported trajectory: all but the plots still drawn once the trajectory
+    # files are made
+    exported = wall - result.stage_seconds["plots (after the export)"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
     checks = {name: {"count": entry[1], "mean_us": entry[2] / entry[1] * 1e6 if entry[1] else 0.0}
               for name, entry in counters.items()}

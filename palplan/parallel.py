@@ -26,6 +26,7 @@ class SharedWork:
     def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> None:
         self._fn, self._items = fn, list(items)
         self.child_seconds = 0.0
+        self.finished_at: list[float] = []  # per item, once results() is in: when it was done (perf_counter)
         self._process = None
         if not forking() or len(self._items) < 2:
             return
@@ -49,14 +50,18 @@ class SharedWork:
             self._next.value += 1
         return index if index < len(self._items) else None
 
-    def _work(self) -> dict[int, tuple[bool, Any]]:
-        done: dict[int, tuple[bool, Any]] = {}
+    def _work(self) -> dict[int, tuple[bool, Any, float]]:
+        done: dict[int, tuple[bool, Any, float]] = {}
         while (index := self._take()) is not None:
-            try:
-                done[index] = (True, self._fn(self._items[index]))
-            except Exception as exc:  # handed to the caller, in item order
-                done[index] = (False, exc)
+            done[index] = self._run(index)
         return done
+
+    def _run(self, index: int) -> tuple[bool, Any, float]:
+        """(ok, result or exception, when it was done: perf_counter, one clock for both processes)."""
+        try:
+            return True, self._fn(self._items[index]), time.perf_counter()
+        except Exception as exc:  # handed to the caller, in item order
+            return False, exc, time.perf_counter()
 
     def _child(self, send) -> None:
         began = time.perf_counter()
@@ -71,7 +76,11 @@ class SharedWork:
     def results(self) -> list[Any]:
         """Every result in item order; the first failing item's exception is raised."""
         if self._process is None:
-            return [self._fn(item) for item in self._items]
+            out = []
+            for index in range(len(self._items)):
+                out.append(self._fn(self._items[index]))
+                self.finished_at.append(time.perf_counter())
+            return out
         done = self._work()
         try:
             theirs, seconds = self._receive.recv()
@@ -82,11 +91,12 @@ class SharedWork:
         self.child_seconds = seconds
         done |= theirs
         out = []
-        for index, item in enumerate(self._items):
-            ok, value = done[index] if index in done else (True, self._fn(item))  # lost with a dead child
+        for index in range(len(self._items)):
+            ok, value, finished = done[index] if index in done else self._run(index)  # lost with a dead child
             if not ok:
                 raise value
             out.append(value)
+            self.finished_at.append(finished)
         return out
 
     def cancel(self) -> None:

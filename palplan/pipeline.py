@@ -37,12 +37,17 @@ class PlanResult:
     stage_seconds: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
-        releases = [e.time for e in self.trajectory.events if e.kind == "release"]
-        boxes = len(releases)
-        pallets = max(t.pallet for t in self.tasks) + 1 if self.tasks else 0
-        return {"boxes_placed": boxes, "pallets": pallets, "duration_s": round(self.trajectory.duration, 6),
-                "time_per_box_s": round(self.trajectory.duration / boxes, 6) if boxes else None,
-                "last_release_s": round(releases[-1], 6) if releases else None}
+        return job_summary(self.trajectory, self.tasks)
+
+
+def job_summary(trajectory: Trajectory, tasks: list[BoxTask]) -> dict:
+    """Boxes placed, pallets, duration, time per box, last release."""
+    releases = [e.time for e in trajectory.events if e.kind == "release"]
+    boxes = len(releases)
+    pallets = max(t.pallet for t in tasks) + 1 if tasks else 0
+    return {"boxes_placed": boxes, "pallets": pallets, "duration_s": round(trajectory.duration, 6),
+            "time_per_box_s": round(trajectory.duration / boxes, 6) if boxes else None,
+            "last_release_s": round(releases[-1], 6) if releases else None}
 
 
 class _Stopwatch:
@@ -73,7 +78,7 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
 
 
 def plan(cell_path: str, pallets: int = 1,
-         on_assembled: Callable[[Cell, RobotModel, Trajectory], None] | None = None) -> PlanResult:
+         on_assembled: Callable[[Cell, RobotModel, list[BoxTask], Trajectory], None] | None = None) -> PlanResult:
     """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
     on_assembled is called with the trajectory before it is checked (work that can start on it,
     such as drawing plots, whose result is used only if the checks pass).
@@ -95,7 +100,7 @@ def plan(cell_path: str, pallets: int = 1,
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     if on_assembled is not None:
-        on_assembled(cell, robot, trajectory)
+        on_assembled(cell, robot, tasks, trajectory)
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
     failed = [c for c in checks if not c.ok]
     if failed:

@@ -173,26 +173,31 @@ def test_layout_file_names_the_topics():
     assert "/joint_states" in paths and "/joint_limits" in paths
 
 
-def test_plots_drawn_alongside_are_the_plots_drawn_inline(plan_dir):
-    """The forked child and the parent share the plots between them; the bytes are those of
-    plot_files drawn in one process."""
+def test_files_made_alongside_are_the_files_made_inline(plan_dir):
+    """The forked child and the parent share the files between them; the bytes are those made in
+    one process, and the plan's own files."""
     import multiprocessing
 
-    from palplan.export.bundle import BackgroundPlots, plot_segments
+    from palplan.export.bundle import TRAJECTORY_FILES, BackgroundFiles, plot_segments
+    from palplan.export.csv_file import csv_bytes
     from palplan.export.json_file import as_exported
     from palplan.plot import PLOT_NAMES, plot_files
     from palplan.trajectory.load import load_trajectory_file
 
     loaded = load_trajectory_file(str(plan_dir / "trajectory.json"))
     traj = loaded.trajectory
-    shared = BackgroundPlots(loaded.cell, loaded.robot, traj)
-    drawn = shared.result()
-    assert list(drawn) == list(PLOT_NAMES)
-    assert drawn == plot_files(as_exported(traj), loaded.robot, loaded.cell, plot_segments(traj))
+    shared = BackgroundFiles(loaded.cell, loaded.robot, loaded.tasks, traj, "test")
+    assert shared.shared  # a child took part (fork is there, PALPLAN_WORKERS is not 1)
+    files, exported_at = shared.result()
+    assert list(files) == list(TRAJECTORY_FILES + PLOT_NAMES)
+    plots = plot_files(as_exported(traj), loaded.robot, loaded.cell, plot_segments(traj))
+    assert {name: files[name] for name in PLOT_NAMES} == plots
+    assert files["trajectory.csv"] == csv_bytes(as_exported(traj)) == (plan_dir / "trajectory.csv").read_bytes()
+    assert exported_at > 0.0
     assert not multiprocessing.active_children()
 
 
-def test_a_failed_plan_leaves_no_plot_process_behind(cell):
+def test_a_failed_plan_leaves_no_file_process_behind(cell):
     import multiprocessing
 
     from palplan.errors import PlanningError
@@ -200,9 +205,9 @@ def test_a_failed_plan_leaves_no_plot_process_behind(cell):
     from palplan.pipeline import plan
 
     def failing(cell_path, pallets, on_assembled):
-        def hook(c, robot, traj):
-            on_assembled(c, robot, traj)
-            assert multiprocessing.active_children()  # the plots have started
+        def hook(c, robot, tasks, traj):
+            on_assembled(c, robot, tasks, traj)
+            assert multiprocessing.active_children()  # the files have started
             raise PlanningError("the checks failed")  # as plan does after a failed check
         return plan(cell_path, pallets, on_assembled=hook)
 

@@ -1,26 +1,30 @@
 """Every file `palplan plan` writes for one plan, as bytes (written atomically by the caller).
 
-The PNG plots take as long as the rest of the export and validation together; a forked process
-starts drawing them on the other core the moment the trajectory is assembled, while the parent
-checks and exports it, and the parent draws what is left once it is done. Nothing is written
-unless the checks pass (the caller writes the files).
+The files need only the assembled trajectory, so a forked process starts making them on the other
+core the moment it is assembled (the largest first: the MCAP and JSON files, then the plots), while
+the parent checks it; the parent then takes what is left. Nothing is written unless the checks
+pass (the caller writes the files).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
+from palplan.cellfile.pattern import BoxTask
 from palplan.cellfile.schema import Cell
 from palplan.export.csv_file import csv_bytes
 from palplan.export.json_file import as_exported, json_bytes, trajectory_document
 from palplan.export.mcap_file import mcap_bytes
 from palplan.parallel import SharedWork
-from palplan.pipeline import PlanResult, plan
-from palplan.plot import PLOT_NAMES, draw_plot, plot_files
+from palplan.pipeline import PlanResult, job_summary, plan
+from palplan.plot import PLOT_NAMES, draw_plot
 from palplan.replay.page import replay_html
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
+
+TRAJECTORY_FILES = ("trajectory.mcap", "trajectory.json", "trajectory.csv", "replay.html")  # the largest first
 
 
 def plot_segments(traj: Trajectory) -> list[tuple]:
@@ -29,25 +33,53 @@ def plot_segments(traj: Trajectory) -> list[tuple]:
     return [(s.kind, round(s.start, 9), round(s.end, 9), s.box) for s in traj.segments]
 
 
-class BackgroundPlots:
-    """The plots of one trajectory, begun by a forked child the moment it is made; the parent
-    joins in once it is done with its own work (result())."""
+@dataclass(frozen=True)
+class _Job:
+    """What every file is made from: the samples as exported (so the files match what other
+    tools read), and the job."""
 
-    def __init__(self, cell: Cell, robot: RobotModel, traj: Trajectory) -> None:
-        job = (as_exported(traj), robot, cell, plot_segments(traj))
-        self._work = SharedWork(lambda name: draw_plot(name, *job), PLOT_NAMES)
+    exported: Trajectory
+    cell: Cell
+    robot: RobotModel
+    tasks: list[BoxTask]
+    segments: list[tuple]
+    summary: dict
+    version: str
+
+    def file(self, name: str) -> bytes:
+        if name == "trajectory.csv":
+            return csv_bytes(self.exported)
+        if name == "trajectory.json":
+            return json_bytes(trajectory_document(self.exported, self.cell, self.robot, self.version, self.summary))
+        if name == "trajectory.mcap":
+            return mcap_bytes(self.exported, self.cell, self.robot, self.tasks, self.summary)
+        if name == "replay.html":
+            return replay_html(self.exported, self.cell, self.robot, self.tasks, self.segments)
+        return draw_plot(name, self.exported, self.robot, self.cell, self.segments)
+
+
+class BackgroundFiles:
+    """Every file of one trajectory (TRAJECTORY_FILES, then PLOT_NAMES), begun by a forked child
+    the moment it is made; the parent joins in once it is done with its own work (result())."""
+
+    def __init__(self, cell: Cell, robot: RobotModel, tasks: list[BoxTask], traj: Trajectory, version: str) -> None:
+        job = _Job(as_exported(traj), cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
+        self._names = TRAJECTORY_FILES + PLOT_NAMES
+        self._work = SharedWork(job.file, self._names)
 
     @property
     def shared(self) -> bool:
         return self._work.shared
 
     @property
-    def drawing_s(self) -> float:
-        """The child's time on them (it draws on the other core while the parent works)."""
+    def child_s(self) -> float:
+        """The child's time on them (on the other core, while the parent works)."""
         return self._work.child_seconds
 
-    def result(self) -> dict[str, bytes]:
-        return dict(zip(PLOT_NAMES, self._work.results()))
+    def result(self) -> tuple[dict[str, bytes], float]:
+        """Name -> bytes, and when the last trajectory file (not a plot) was done (perf_counter)."""
+        files = dict(zip(self._names, self._work.results()))
+        return files, max(self._work.finished_at[:len(TRAJECTORY_FILES)])
 
     def cancel(self) -> None:
         self._work.cancel()
@@ -55,40 +87,30 @@ class BackgroundPlots:
 
 def planned_files(cell_path: str, pallets: int, version: str,
                   plan_fn: Callable[..., PlanResult] = plan) -> tuple[PlanResult, dict[str, bytes]]:
-    """Plan the cell and make every file, the plots drawn alongside the checks and the export.
-    Raises what plan raises; no plot process outlives a failure."""
-    holder: list[BackgroundPlots] = []
+    """Plan the cell and make every file, alongside the checks. Raises what plan raises; no
+    process making files outlives a failure."""
+    holder: list[BackgroundFiles] = []
     try:
-        result = plan_fn(cell_path, pallets,
-                         on_assembled=lambda cell, robot, traj: holder.append(BackgroundPlots(cell, robot, traj)))
+        result = plan_fn(cell_path, pallets, on_assembled=lambda cell, robot, tasks, traj: holder.append(
+            BackgroundFiles(cell, robot, tasks, traj, version)))
         files = plan_files(result, version, holder[0] if holder else None)
     finally:
-        for plots in holder:
-            plots.cancel()
+        for background in holder:
+            background.cancel()
     return result, files
 
 
-def plan_files(result: PlanResult, version: str, plots: BackgroundPlots | None = None) -> dict[str, bytes]:
-    """Name -> bytes; the wall time of the trajectory files ("export") and of the PNG plots
-    ("plots": drawing them, or waiting for the process that draws them) is added to
-    result.stage_seconds."""
+def plan_files(result: PlanResult, version: str, background: BackgroundFiles | None = None) -> dict[str, bytes]:
+    """Name -> bytes; the wall time after the checks until the trajectory files are made
+    ("export") and then until the PNG plots are too ("plots") is added to result.stage_seconds."""
     began = time.perf_counter()
-    traj = result.trajectory
-    summary = result.summary()
-    # every file is made from the samples as exported, so they match what other tools read
-    exported = as_exported(traj)
-    document = trajectory_document(exported, result.cell, result.robot, version, summary)
-    files = {"trajectory.csv": csv_bytes(exported), "trajectory.json": json_bytes(document),
-             "trajectory.mcap": mcap_bytes(exported, result.cell, result.robot, result.tasks, summary)}
-    files["replay.html"] = replay_html(exported, result.cell, result.robot, result.tasks, plot_segments(traj))
-    plotted = time.perf_counter()
-    if plots is None:
-        files |= plot_files(exported, result.robot, result.cell, plot_segments(traj))
-    else:
-        files |= plots.result()
-    shared = plots is not None and plots.shared
-    if shared:
-        result.stage_seconds["plots (the other core)"] = plots.drawing_s
-    result.stage_seconds["export"] = plotted - began
-    result.stage_seconds["plots (this core, after export)" if shared else "plots"] = time.perf_counter() - plotted
+    if background is None:
+        background = BackgroundFiles(result.cell, result.robot, result.tasks, result.trajectory, version)
+    files, exported = background.result()
+    done = time.perf_counter()
+    exported = min(max(exported, began), done)  # made while the checks ran: no export time after them
+    if background.shared:
+        result.stage_seconds["files (the other core)"] = background.child_s
+    result.stage_seconds["export"] = exported - began
+    result.stage_seconds["plots (after the export)"] = done - exported
     return files
