@@ -38,3 +38,22 @@ def test_one_worker_when_asked(monkeypatch):
     monkeypatch.setenv("PALPLAN_WORKERS", "1")
     pids = SharedWork(lambda i: os.getpid(), range(10)).results()
     assert set(pids) == {os.getpid()}
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_each_item_says_when_it_was_done_on_one_clock(monkeypatch, workers):
+    """finished_at: one time per item, between the start and the end of the work, whoever did it
+    (the child's times are on the parent's clock); a slow item finishes after a quick one begun
+    with it."""
+    import time
+
+    monkeypatch.setenv("PALPLAN_WORKERS", workers)
+    began = time.perf_counter()
+    work = SharedWork(lambda seconds: time.sleep(seconds) or seconds, [0.3, 0.0, 0.0, 0.0])
+    assert work.results() == [0.3, 0.0, 0.0, 0.0]
+    ended = time.perf_counter()
+    assert len(work.finished_at) == 4
+    assert all(began <= t <= ended for t in work.finished_at)
+    assert work.finished_at[0] >= began + 0.3
+    if workers == "2":
+        assert work.shared and min(work.finished_at[1:]) < work.finished_at[0]  # done alongside the slow one
