@@ -99,6 +99,8 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
         "stage_wall_s_median": stages,
         "transit_queries_s_median": statistics.median(queries),
         "motions": len(result.motions), "motions_reused": sum(m.reuses is not None for m in result.motions),
+        "unique_motions_on_the_new_clock": sum(law.clocked for law, m in zip(result.laws, result.motions)
+                                               if m.reuses is None),
         "collision_checks": counted["checks"], "peak_memory_mb": max(r["peak_bytes"] for r in runs) / 2**20,
         "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
@@ -129,6 +131,9 @@ def print_job(name: str, figures: dict) -> None:
     print(f"  peak memory (RSS)  {figures['peak_memory_mb']:.0f} MB; files {figures['output_mb']:.1f} MB")
     print(f"  trajectory          {figures['trajectory_s']:.2f} s, {figures['time_per_box_s']:.2f} s per box, "
           f"{figures['boxes_per_hour']:.0f} boxes per hour")
+    unique = figures["motions"] - figures["motions_reused"]
+    print(f"  on the new clock    {figures['unique_motions_on_the_new_clock']} of the {unique} unique motions "
+          f"(any other as fitted)")
     print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
           f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
     print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 still on the vertical lines, "

@@ -35,6 +35,7 @@ class PlanResult:
     trajectory: Trajectory
     checks: list[CheckResult]
     stage_seconds: dict[str, float] = field(default_factory=dict)
+    laws: list[TimedMotion] = field(default_factory=list)  # per motion, its time law (a repeated one shared)
 
     def summary(self) -> dict:
         return job_summary(self.trajectory, self.tasks)
@@ -107,4 +108,4 @@ def plan(cell_path: str, pallets: int = 1,
         detail = "\n".join("  " + c.line() for c in failed)
         raise PlanningError(f"{cell.path}: the planned trajectory fails its own checks:\n{detail}")
     return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=motions, trajectory=trajectory,
-                      checks=checks, stage_seconds=watch.seconds)
+                      checks=checks, stage_seconds=watch.seconds, laws=timed)

@@ -105,6 +105,8 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tm
 
     result = plan(cell.path, pallets=2)
     assert all(c.ok for c in result.checks), [c.line() for c in result.checks if not c.ok]
+    # every motion runs on the new clock here (none left as fitted: a silent fallback would show)
+    assert len(result.laws) == len(result.motions) and all(law.clocked for law in result.laws)
     assert result.summary()["boxes_placed"] == 12 and result.summary()["pallets"] == 2
     motions = result.motions
     assert len(motions) == 25

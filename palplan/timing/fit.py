@@ -39,6 +39,7 @@ class TimedMotion:
     candidate: Candidate
     attempts: int
     peak_ratios: dict[str, float]
+    clocked: bool = False  # run on the new clock along its path (timing/warp.py), not as fitted
 
 
 def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:

@@ -83,7 +83,7 @@ def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, ho
                 ratios[name] = np.where(np.arange(len(ratios[name])) >= len(ratios[name]) - _ARRIVAL, ratios[name], 0.0)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
-            return replace(candidate, peak_ratios=worst)
+            return replace(candidate, peak_ratios=worst, clocked=True)
         aim = _lowered(aim, ratios, old_times, rates.times, settings.clock_knot_spacing)
     return timed
 
