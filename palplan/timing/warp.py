@@ -12,7 +12,9 @@ TOPP's path speed squared, a cubic spline in t), and ' = d/dt along the old law:
 Speed squared and acceleration are linear in the spline's coefficients; the jerk bound
 |q''' b + ...| <= J / sqrt(b) is made linear by the tangent of J / sqrt(b) at the last clock, which
 lies below it (the convex side), so the linear bound is the stricter one. The box's acceleration
-and jerk (vectors) are bounded along their directions at the last clock. Each linear program
+and jerk (vectors) are kept in a box around their directions at the last clock that lies inside
+the ball of their limit (where a box is held, and over the last samples of a motion that ends
+in a grasp, where the validator counts the box from the arrival sample on). Each linear program
 maximises the first-order gain in speed (the time is the integral of 1 / sqrt(b)) within a trust
 region around the last clock; the first starts from the old clock, b = 1.
 
