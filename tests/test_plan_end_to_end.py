@@ -151,11 +151,12 @@ def test_two_pallets_in_a_row_reuse_the_slot_paths_and_pass_every_check(cell, tm
     assert not clearance.ok and float(clearance.where.split("t=")[1].split(" s")[0]) > release.time
 
 
-@pytest.mark.parametrize("box_limits", [(3.0, 30.0), (8.0, 100.0)])
-def test_other_box_limits_plan_within_every_check(cell_copy, box_limits):
-    """Stricter and looser box limits: every check passes. The stricter pair once failed: the new
-    clock sped up the descent onto a box to be grasped, and the validator counts the box's jerk
-    over the differences that reach the arrival sample."""
+@pytest.mark.parametrize("box_limits, clock", [((3.0, 30.0), True), ((8.0, 100.0), True), ((2.0, 15.0), False)])
+def test_other_box_limits_plan_within_every_check(cell_copy, box_limits, clock):
+    """Stricter and looser box limits, with the new clock and without it (its rate held at 1: the
+    fitted laws as they are): every check passes. Two of these once failed, (3, 30) with the clock
+    (its quicker descent onto a box to be grasped) and (2, 15) without it (the fit's): the
+    validator counts the box's jerk over the differences that reach the arrival sample."""
     from palplan.pipeline import plan
 
     acceleration, jerk = box_limits
@@ -163,9 +164,12 @@ def test_other_box_limits_plan_within_every_check(cell_copy, box_limits):
     text = re.sub(r"^box_acceleration_max_m_s2 = [0-9.]+", f"box_acceleration_max_m_s2 = {acceleration}", text,
                   flags=re.M)
     text = re.sub(r"^box_jerk_max_m_s3 = [0-9.]+", f"box_jerk_max_m_s3 = {jerk}", text, flags=re.M)
+    if not clock:
+        text = re.sub(r"^clock_rate_range = \[[^]]*\]", "clock_rate_range = [1.0, 1.0]", text, flags=re.M)
     cell_copy.write_text(text)
     result = plan(str(cell_copy))  # raises PlanningError if a check fails
     assert all(c.ok for c in result.checks)
     assert result.cell.motion.box_jerk_max == jerk
+    assert any(law.clocked for law in result.laws) == clock
     box = {c.name: c for c in result.checks}
     assert box["box jerk"].worst <= jerk and box["box acceleration"].worst <= acceleration

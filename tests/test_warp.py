@@ -30,11 +30,11 @@ def held_motion(cell, robot):
     assert motion.held == 0
     setup = setup_candidates(robot, cell, motion)
     timed, law = fit_limits(robot, cell, subspace, motion, motion.transit, ("planned", (0.0, 0.0), 0.0), setup)
-    return timed, law
+    return timed, law, motion
 
 
 def test_a_rate_of_one_gives_back_the_same_samples(cell, held_motion):
-    timed, law = held_motion
+    timed, law, _ = held_motion
     h = cell.motion.sample_period
     grid = np.arange(len(timed.positions)) * h
     knots = _knots(timed.duration, cell.timing.clock_knot_spacing)
@@ -45,8 +45,8 @@ def test_a_rate_of_one_gives_back_the_same_samples(cell, held_motion):
 
 
 def test_the_warped_law_is_quicker_on_the_same_path_within_every_limit(robot, cell, held_motion):
-    timed, law = held_motion
-    quicker = warped(robot, cell, law, timed, holding=True)
+    timed, law, motion = held_motion
+    quicker = warped(robot, cell, motion, law, timed)
     assert quicker.duration < timed.duration - 0.05  # the plain law stops at its vias: slack to take
     ratios = peak_ratios(robot, cell, quicker.positions, True)
     assert max(float(np.max(v)) for v in ratios.values()) <= 1.0
@@ -68,7 +68,7 @@ def test_the_warped_law_is_quicker_on_the_same_path_within_every_limit(robot, ce
 def test_path_rates_match_finite_differences_of_the_tool_positions(robot, held_motion):
     """The tool's velocity and classical acceleration (pinocchio) and its jerk against central
     differences of the forward kinematics of positions alone."""
-    timed, law = held_motion
+    timed, law, _ = held_motion
     times = np.linspace(0.05, law.duration - 0.05, 40)
     rates = path_rates(robot, law, times, np.ones(len(times), dtype=bool))
     _, qd, qdd, _ = law.states(times)
@@ -91,7 +91,7 @@ def test_the_clock_keeps_every_bound_at_its_instants(robot, cell, held_motion):
     """The programs' bounds, evaluated exactly on the spline they return (its own derivatives, the
     true jerk with sqrt(b), the box's vectors' norms): each within the aim, so the linearisations
     (the jerk's tangent, the box's frames) err on the safe side."""
-    timed, law = held_motion
+    timed, law, _ = held_motion
     clock = _bounded_clock(robot, cell, law, np.full(len(_instants(cell, law)), cell.timing.clock_aim))
     # and it is quicker: somewhere the rate is well above one
     assert np.max(clock(_instants(cell, law))) > 1.2
@@ -102,7 +102,7 @@ def test_the_clock_keeps_every_bound_at_its_instants(robot, cell, held_motion):
 def test_any_aim_is_kept_at_every_instant(robot, cell, held_motion, aim, dip_at, dip):
     """Aims as the retries make them (one level, lowered further around one instant by up to a
     peak ratio of 1.2), all reachable within the first program's trust region (b >= 1 / trust)."""
-    timed, law = held_motion
+    timed, law, _ = held_motion
     times = _instants(cell, law)
     aims = np.full(len(times), aim)
     aims[np.abs(times - dip_at * law.duration) <= cell.timing.clock_knot_spacing] *= dip

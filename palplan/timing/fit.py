@@ -59,6 +59,20 @@ def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> 
 
 
 QUANTITY_ORDER = {"joint velocity": 1, "joint acceleration": 2, "joint jerk": 3, "box acceleration": 2, "box jerk": 3}
+ARRIVAL_SAMPLES = 3  # the last samples of a motion ending in a grasp whose differences count for the box
+
+
+def motion_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, motion: MotionPath) -> dict[str, np.ndarray]:
+    """peak_ratios as the validator counts them for this motion: the box's wherever it is held,
+    and over the last samples of a motion that ends in a grasp (the box counts from the arrival
+    sample on, and the differences reaching it are counted)."""
+    holding, grasp = motion.held is not None, motion.end.kind == "grasp"
+    ratios = peak_ratios(robot, cell, q, holding or grasp)
+    if grasp and not holding:
+        for name in ("box acceleration", "box jerk"):
+            values = ratios[name]
+            values[:max(0, len(values) - ARRIVAL_SAMPLES)] = 0.0
+    return ratios
 
 
 @dataclass(frozen=True)
@@ -100,7 +114,6 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
     """The candidate's law with every sampled peak within its limit, or None once it is no quicker
     than give_up_after (slowing pieces down only makes it longer). `first`: its first_law, if
     already built."""
-    holding = motion.held is not None
     bounds = _initial_bounds(setup, vias)
     h = cell.motion.sample_period
     worst: dict[str, float] = {}
@@ -112,7 +125,7 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
         if law.duration >= give_up_after:
             return None
         times, q, qd, qdd, piece_index = _sample(law, h)
-        ratios = peak_ratios(robot, cell, q, holding)
+        ratios = motion_ratios(robot, cell, q, motion)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
             timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=law.spans,

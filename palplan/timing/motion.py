@@ -86,7 +86,7 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                 _dense_transit(subspace, timed, cell.motion.sample_period, max_step, acceleration)):
             best, best_law = timed, law
     # the same path, quicker where the law has slack
-    return warped(robot, cell, best_law, best, motion.held is not None, motion.end.kind == "grasp")
+    return warped(robot, cell, motion, best_law, best)
 
 
 def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarray) -> np.ndarray:

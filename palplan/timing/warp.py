@@ -37,12 +37,12 @@ from scipy.interpolate import BSpline, CubicSpline
 from palplan.cellfile.schema import Cell
 from palplan.robot.kinematics import tool_rates
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import MotionLaw, TimedMotion, peak_ratios
+from palplan.timing.fit import MotionLaw, TimedMotion, motion_ratios
+from palplan.types import MotionPath
 
 _STEP = 1e-3  # s: central differences of the law's and the tool's accelerations (their jerks)
 _SOLVER_SECONDS = 5.0  # a linear program that takes longer is given up (the fitted law stays)
 _CUT = 0.98  # an aim lowered around a peak over a limit: by the ratio, and this
-_ARRIVAL = 3  # last samples whose differences count for the box of a grasp
 _NEAR = 0.6  # bounds at least this near their limits at the last clock start each program
 _ROUNDS = 20  # of constraint generation
 # The box's acceleration and jerk: within a box around their direction d at the last clock
@@ -61,15 +61,14 @@ class PathRates:
     box_at: np.ndarray | None = None  # (K,) the instants where the box's bounds apply
 
 
-def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, holding: bool,
-           ends_at_grasp: bool = False) -> TimedMotion:
-    """The quicker law on the same path if one is found within every limit, else `timed`.
-    ends_at_grasp: the box counts from the arrival sample on, so the box's limits hold over the
-    motion's last samples too (the validator counts the differences that reach the arrival)."""
+def warped(robot: RobotModel, cell: Cell, motion: MotionPath, law: MotionLaw, timed: TimedMotion) -> TimedMotion:
+    """The quicker law on the same path if one is found within every limit, else `timed`. The
+    box's limits hold where it is held, and over the last samples of a motion that ends in a grasp
+    (the box counts from the arrival sample on: see fit.motion_ratios)."""
     settings, h = cell.timing, cell.motion.sample_period
     instants = np.append(np.arange(0.0, law.duration, h), law.duration)  # a coarser grid misses peaks
-    box_at = np.ones(len(instants), dtype=bool) if holding else (
-        instants >= law.duration - settings.clock_knot_spacing if ends_at_grasp else None)
+    box_at = np.ones(len(instants), dtype=bool) if motion.held is not None else (
+        instants >= law.duration - settings.clock_knot_spacing if motion.end.kind == "grasp" else None)
     rates = path_rates(robot, law, instants, box_at)
     aim = np.full(len(rates.times), settings.clock_aim)
     for _ in range(settings.clock_attempts):
@@ -79,10 +78,7 @@ def warped(robot: RobotModel, cell: Cell, law: MotionLaw, timed: TimedMotion, ho
         candidate, old_times = _resampled(law, timed, clock, h)
         if candidate.duration >= timed.duration - 1e-9:
             return timed
-        ratios = peak_ratios(robot, cell, candidate.positions, holding or ends_at_grasp)
-        if not holding and ends_at_grasp:
-            for name in ("box acceleration", "box jerk"):  # only where the box counts: the last samples
-                ratios[name] = np.where(np.arange(len(ratios[name])) >= len(ratios[name]) - _ARRIVAL, ratios[name], 0.0)
+        ratios = motion_ratios(robot, cell, candidate.positions, motion)
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
             return replace(candidate, peak_ratios=worst, clocked=True)
