@@ -173,3 +173,23 @@ def test_other_box_limits_plan_within_every_check(cell_copy, box_limits, clock):
     assert any(law.clocked for law in result.laws) == clock
     box = {c.name: c for c in result.checks}
     assert box["box jerk"].worst <= jerk and box["box acceleration"].worst <= acceleration
+
+
+def test_a_box_with_one_yaw_plans_within_every_check(cell_copy):
+    """symmetric_yaw = false: every grasp and release at the one yaw (A6 turns for it). The IK's
+    seeds turn A6 to the target's yaw; from the previous grasp's A6 the iteration stalled in the
+    wrist's singularity and the slot was reported out of reach."""
+    from palplan.geometry import rotation_angle
+    from palplan.pipeline import plan
+
+    text = re.sub(r"^symmetric_yaw = true", "symmetric_yaw = false", cell_copy.read_text(), flags=re.M)
+    cell_copy.write_text(text)
+    result = plan(str(cell_copy))
+    assert all(c.ok for c in result.checks)
+    offset = box_in_tool_frame(result.cell)
+    for event in result.trajectory.events:
+        task = result.tasks[event.box]
+        expected = task.pick_pose if event.kind == "grasp" else task.place_pose
+        k = int(round(event.time / result.trajectory.period))
+        box = tool_pose(result.robot, result.trajectory.positions[k]) @ offset
+        assert rotation_angle(box[:3, :3], expected[:3, :3]) < 1e-5  # the one yaw, not turned 180 deg

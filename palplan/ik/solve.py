@@ -87,7 +87,9 @@ def accepts(result: IKResult, settings: IKSettings) -> bool:
 def seed_configurations(robot: RobotModel, target: np.ndarray, previous: np.ndarray,
                         lower: np.ndarray, upper: np.ndarray) -> list[np.ndarray]:
     """Starting points: the previous configuration, then forward and over-the-top arm postures
-    turned towards the target, elbow up and down."""
+    turned towards the target, elbow up and down, the tool pointing down and A6 turned to the
+    target's yaw (from a wrong yaw the iteration can drift into the wrist's singularity, A5 = 0,
+    and stall there a degree or two short)."""
     delta = target[:3, 3] - robot.base_translation
     azimuth = math.atan2(delta[1], delta[0])
     seeds = [np.asarray(previous, dtype=float)]
@@ -100,8 +102,28 @@ def seed_configurations(robot: RobotModel, target: np.ndarray, previous: np.ndar
             if backward:
                 a2, a3 = -math.pi - a2, -a3 + 0.0
             a5 = math.pi / 2 - a2 - a3
-            seeds.append(np.array([a1, a2, a3, 0.0, a5, previous[5]]))
+            seed = np.array([a1, a2, a3, 0.0, a5, previous[5]])
+            seed[5] = _a6_for_yaw(robot, seed, target, previous[5], lower[5], upper[5])
+            seeds.append(seed)
     return [np.clip(s, lower, upper) for s in seeds]
+
+
+def _a6_for_yaw(robot: RobotModel, seed: np.ndarray, target: np.ndarray, near: float, lower: float,
+                upper: float) -> float:
+    """A6 that gives the seed's tool the target's yaw (about world z), the turn closest to `near`
+    within [lower, upper]. With the tool pointing down, A6 turns the tool's yaw one for one; the
+    sign is read from the model."""
+    def yaw(q: np.ndarray) -> float:
+        x = tool_pose(robot, q)[:3, 0]
+        return math.atan2(x[1], x[0])
+
+    turned = seed.copy()
+    turned[5] += 0.1
+    sign = 1.0 if math.sin(yaw(turned) - yaw(seed)) > 0.0 else -1.0
+    wanted = math.atan2(target[1, 0], target[0, 0])
+    a6 = seed[5] + sign * math.remainder(wanted - yaw(seed), 2.0 * math.pi)
+    turns = [a6 + 2.0 * math.pi * k for k in range(-3, 4) if lower <= a6 + 2.0 * math.pi * k <= upper]
+    return min(turns, key=lambda a: abs(a - near)) if turns else seed[5]
 
 
 def solve_ik(robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray, settings: IKSettings,
