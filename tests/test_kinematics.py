@@ -53,3 +53,26 @@ def test_kuka_home_points_the_tool_forward(robot):
     expected = [A1A2 + FOREARM + FLANGE + GRIPPER, 0.0, BASE_Z + H2 + UPPER + OFFSET]
     assert np.allclose(pose[:3, 3], expected, atol=1e-12)
     assert np.allclose(pose[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(q=st.lists(st.floats(-1.5, 1.5), min_size=6, max_size=6))
+def test_wrist_reach_is_the_a2_to_wrist_distance_of_a_configuration_with_that_tool_pose(robot, q):
+    """For any configuration's tool pose, the wrist point's distance from A2 equals the distance
+    between the A2 and A5 joint origins there (forward kinematics), and is within the reach."""
+    import pinocchio as pin
+
+    from palplan.robot.kinematics import wrist_reach
+
+    q = np.array(q)
+    distance, reach = wrist_reach(robot, tool_pose(robot, q))
+    pin.forwardKinematics(robot.model, robot.data, q)
+    a2, wrist = robot.data.oMi[2].translation, robot.data.oMi[5].translation
+    expected = np.linalg.norm(wrist - a2)
+    # no lateral offset: the wrist point's azimuth is -A1 or -A1 + pi, the two turns tried, and the
+    # nearer A2 counts; it is this configuration's own when the wrist is on A2's side of the A1 axis
+    assert distance <= expected + 1e-9
+    if float(np.dot(wrist[:2], a2[:2])) >= 0.0:
+        assert abs(distance - expected) < 1e-9
+    assert distance <= reach + 1e-9
+    assert abs(reach - (UPPER + np.hypot(FOREARM, OFFSET))) < 1e-9  # upper arm + forearm with its offset

@@ -18,7 +18,7 @@ from palplan.ik.solve import solve_ik
 from palplan.planning.approach import extended_line, line_heights, vertical_line
 from palplan.planning.subspace import LevelSubspace
 from palplan.planning.transit import plan_transit
-from palplan.robot.kinematics import tool_pose
+from palplan.robot.kinematics import tool_pose, wrist_reach
 from palplan.robot.model import RobotModel
 from palplan.types import MotionPath, RestState, VerticalLine
 
@@ -88,9 +88,15 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
         return (f"no IK solution within the joint limits; it needs A1 ({name}) = {a1:.1f} deg, "
                 f"outside A1's range {limits}")
     delta = targets[0][:3, 3] - robot.base_translation
-    return (f"no IK solution even with A1 free: out of the arm's reach "
-            f"(azimuth {math.degrees(math.atan2(delta[1], delta[0])):.1f} deg, "
-            f"{float(np.hypot(delta[0], delta[1])):.3f} m from the A1 axis)")
+    where = (f"azimuth {math.degrees(math.atan2(delta[1], delta[0])):.1f} deg, "
+             f"{float(np.hypot(delta[0], delta[1])):.3f} m from the A1 axis")
+    distance, reach = min(wrist_reach(robot, t) for t in targets)
+    if distance > reach:
+        return (f"no IK solution even with A1 free: out of the arm's reach ({where}; the wrist point "
+                f"{distance:.3f} m from A2, the arm reaches {reach:.3f} m)")
+    return (f"no IK solution found from any seed, though the wrist point is within the arm's reach "
+            f"({where}; {distance:.3f} m from A2, the arm reaches {reach:.3f} m): a joint limit or the "
+            f"wrist's singularity on the way")
 
 
 def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],

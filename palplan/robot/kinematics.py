@@ -76,3 +76,23 @@ def tool_poses(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
         out[k, :3, 3] = placement.translation
     out[:, :3, 3] += robot.base_translation
     return out
+
+
+def wrist_reach(robot: RobotModel, target: np.ndarray) -> tuple[float, float]:
+    """(distance from A2 to the wrist point the target tool pose needs, the arm's reach: upper arm
+    plus forearm, A2 to A3 to A5), both from the model; A1 turned towards the wrist point, either
+    way round. The wrist point lies on A6's axis, so it is fixed in the tool frame."""
+    model, data = robot.model, robot.data
+    q = np.zeros(robot.dof)
+    pin.framesForwardKinematics(model, data, q)
+    in_tool = data.oMf[robot.tool_frame_id].actInv(data.oMi[5].translation)
+    reach = float(np.linalg.norm(data.oMi[3].translation - data.oMi[2].translation)
+                  + np.linalg.norm(data.oMi[5].translation - data.oMi[3].translation))
+    wrist = target[:3, :3] @ in_tool + target[:3, 3] - robot.base_translation
+    azimuth = float(np.arctan2(wrist[1], wrist[0]))
+    distances = []
+    for a1 in (-azimuth, -azimuth + np.pi):  # A1 turns about -z
+        q[0] = a1
+        pin.forwardKinematics(model, data, q)
+        distances.append(float(np.linalg.norm(wrist - data.oMi[2].translation)))
+    return min(distances), reach
