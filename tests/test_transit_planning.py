@@ -54,5 +54,21 @@ def test_preferred_polyline_then_ompl_around_an_obstacle(cell, robot):
 def test_no_way_through_is_reported(cell, robot):
     subspace, start, goal = _ends(cell, robot)
     centre = subspace.reduced(goal)
-    with pytest.raises(PlanningError, match="goal is in collision"):
+    with pytest.raises(PlanningError, match="transit goal .* is not free: in collision"):
         plan_transit(robot, subspace, start, goal, _ball_free(subspace, centre, 0.2), cell.planner, MAX_STEP, 1, "t")
+
+
+def test_a_line_top_inside_the_margin_is_reported_with_the_bodies_and_the_margin(cell_copy):
+    """Clearance 15 mm with the planner's 8 mm padding: the held box at the top of the approach
+    line onto slot 2 is 20 mm from box 1 beside it (stacks 0.30 m apart, boxes 0.28 m wide), inside
+    the 23 mm margin. The error says which bodies, the margin and the two settings behind it."""
+    import re
+
+    from palplan.pipeline import plan
+
+    text = re.sub(r"^clearance_min_m = [0-9.]+", "clearance_min_m = 0.015", cell_copy.read_text(), flags=re.M)
+    cell_copy.write_text(text)
+    with pytest.raises(PlanningError, match=r"release box 2.*transit goal.*held_box - placed_box_1 within "
+                                            r"the planner's margin of 23 mm \(motion.clearance_min_m plus "
+                                            r"planner.padding_m\)"):
+        plan(str(cell_copy))

@@ -119,6 +119,7 @@ class FastChecker:
         self.data = world.robot.model.createData()
         self.geometry_data = pin.GeometryData(world.geometry)
         slots = {_SLOT.format(world.tasks[i].slot): placed_box_name(i) for i in scene.placed}
+        self.slots = slots
         for k, pair in enumerate(world.pairs):
             self.geometry_data.collisionRequests[k].security_margin = world.margin + extra_margin
             if self._active(pair, scene, slots):
@@ -146,6 +147,18 @@ class FastChecker:
         self.calls += 1
         return not pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry,
                                          self.geometry_data, np.asarray(q, dtype=float), True)
+
+    def collisions(self, q: np.ndarray) -> list[str]:
+        """'body - other' for every active pair closer than the margin at q (for error messages)."""
+        pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry, self.geometry_data,
+                              np.asarray(q, dtype=float), False)
+        found = []
+        for k, pair in enumerate(self.world.pairs):
+            if self.geometry_data.activeCollisionPairs[k] and self.geometry_data.collisionResults[k].isCollision():
+                name = f"{pair.body} - {self.slots.get(pair.other, pair.other)}"
+                if name not in found:
+                    found.append(name)
+        return found
 
 
 def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reach: int) -> bool:
@@ -186,6 +199,12 @@ class PathChecker:
 
     def valid(self, q: np.ndarray) -> bool:
         return self.fine.valid(q)
+
+    def why_not(self, q: np.ndarray) -> str:
+        """What is within the margin at q, or '' when nothing is."""
+        pairs = self.fine.collisions(q)
+        return (f"{', '.join(pairs)} within the planner's margin of {self.fine.world.margin * 1000:.0f} mm "
+                f"(motion.clearance_min_m plus planner.padding_m)") if pairs else ""
 
     def states_free(self, states: np.ndarray) -> bool:
         return states_free(states, self.fine, self.coarse, COARSE_STEPS)

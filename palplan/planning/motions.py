@@ -185,7 +185,7 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
     transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
                                   max_step, cell.planner.seed + index, label,
                                   _lifted_vias(cell, robot, subspace, start, end, top_start, top_end),
-                                  checker.states_free)
+                                  checker.states_free, checker.why_not)
     stats["checks"] = checker.calls
     return MotionPath(label=label, start=start, end=end, held=held, retreat=retreat, transit=transit,
                       approach=approach, scenes=scenes, plan_stats=stats, longer_lines=longer_lines)

@@ -6,6 +6,7 @@ borrowed pointers that must not outlive the planner (see the dependency notes).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable
 
@@ -42,7 +43,8 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                  is_valid_full: Callable[[np.ndarray], bool], settings: PlannerSettings,
                  max_step: float, seed: int, label: str,
                  preferred: Iterable[np.ndarray] = (),
-                 states_free: Callable[[np.ndarray], bool] | None = None) -> tuple[np.ndarray, dict]:
+                 states_free: Callable[[np.ndarray], bool] | None = None,
+                 why_not: Callable[[np.ndarray], str] | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
     the straight line if it is free, else the first free polyline of `preferred` (6-D vias
     between start and goal), else OMPL's.
@@ -69,7 +71,12 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
     for name, x in (("start", x_start), ("goal", x_goal)):
         if not valid_reduced(x):
-            raise PlanningError(f"{label}: the transit {name} is in collision or outside the limits")
+            q = subspace.full(x)
+            if not a5_low <= q[4] <= a5_high:
+                reason = f"A5 at {math.degrees(q[4]):.1f} deg is outside its limits"
+            else:
+                reason = (why_not(q) if why_not is not None else "") or "in collision"
+            raise PlanningError(f"{label}: the transit {name} (a vertical line's top) is not free: {reason}")
     stats = {"planner": "direct", "checks": 0, "time_s": 0.0}
     began = time.perf_counter()
     # the straight line is the shortest transit: take it when it is free
