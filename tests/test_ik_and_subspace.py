@@ -62,3 +62,36 @@ def test_level_subspace_points_the_tool_straight_down(robot, cell, a1, a2, a3, a
     subspace = level_subspace(cell, robot)
     q = subspace.full(np.array([a1, a2, a3, a6]))
     assert tilt_angle(tool_pose(robot, q)[:3, :3], up=False) < 1e-7
+
+
+def test_slots_near_the_wrists_singularity_are_settled_in_the_sub_space(cell_copy):
+    """Stacks shifted 5 cm along x: the low slots of stack 1 put A5 near 0, where the iteration
+    leaves A4 and A6 trading off (its solutions 3-5e-4 rad off the sub-space; they used to be
+    dropped and the slot reported outside A1's range at A1 = -96 deg). Settled within the
+    sub-space, every rest state lies in it exactly and reaches its pose, and the job plans."""
+    import re
+
+    from palplan.cellfile.load import load_cell
+    from palplan.pipeline import plan
+    from palplan.robot.model import load_robot
+
+    text = re.sub(r"^stacks_xy_m = [^#\n]*", "stacks_xy_m = [[-0.05, -0.15], [0.05, 0.15]]", cell_copy.read_text(),
+                  flags=re.M)
+    cell_copy.write_text(text)
+    cell = load_cell(cell_copy)
+    robot = load_robot(cell)
+    subspace = level_subspace(cell, robot)
+    tasks = box_tasks(cell)
+    states = rest_states(cell, robot, subspace, tasks)
+    offset = box_in_tool_frame(cell)
+    assert min(abs(s.q[4]) for s in states[1:-1]) < np.radians(5.0)  # a wrist near its singularity
+    for state in states[1:-1]:
+        assert subspace.distance(state.q) < 1e-12
+        task = tasks[state.box]
+        expected = task.pick_pose if state.kind == "grasp" else task.place_pose
+        box = tool_pose(robot, state.q) @ offset
+        assert np.linalg.norm(box[:3, 3] - expected[:3, 3]) < 1e-6
+        angle = rotation_angle(box[:3, :3], expected[:3, :3])
+        assert min(angle, abs(np.pi - angle)) < 1e-6
+    result = plan(str(cell_copy))
+    assert all(c.ok for c in result.checks)

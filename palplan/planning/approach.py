@@ -8,9 +8,10 @@ import numpy as np
 
 from palplan.cellfile.schema import IKSettings
 from palplan.errors import UnreachableError
-from palplan.geometry import translate
+from palplan.geometry import rotation_angle, translate
 from palplan.ik.solve import accepts, iterate_many
-from palplan.planning.subspace import LevelSubspace
+from palplan.planning.subspace import LevelSubspace, settled
+from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
 from palplan.types import VerticalLine
 
@@ -34,13 +35,25 @@ def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray
     targets = [translate(rest_pose, np.array([0.0, 0.0, float(h)])) for h in heights[1:]]
     results = iterate_many(robot, targets, [start] * len(targets), settings)
     points = [start]
-    for height, result in zip(heights[1:], results):
-        if not accepts(result, settings):
+    for height, target, result in zip(heights[1:], targets, results):
+        # the projection onto the sub-space is exact unless the wrist is near its singularity;
+        # there the point is settled onto the pose within the sub-space
+        level = subspace.project(result.q) if accepts(result, settings) else None
+        if level is not None and not _at(robot, level, target, settings):
+            level = settled(robot, subspace, level, [target], settings.position_tolerance,
+                            settings.orientation_tolerance)
+        if level is None:
             raise UnreachableError(cell_path, [f"{label}: the vertical line is unreachable "
                                                f"{height:.3f} m above the rest pose "
                                                f"(IK residual {result.position_error:.2e} m)"])
-        points.append(subspace.project(result.q))
+        points.append(level)
     return np.array(points)
+
+
+def _at(robot: RobotModel, q: np.ndarray, target: np.ndarray, settings: IKSettings) -> bool:
+    pose = tool_pose(robot, q)
+    return bool(np.linalg.norm(pose[:3, 3] - target[:3, 3]) < settings.position_tolerance
+                and rotation_angle(pose[:3, :3], target[:3, :3]) < settings.orientation_tolerance)
 
 
 def extended_line(robot: RobotModel, subspace: LevelSubspace, line: VerticalLine, rest_pose: np.ndarray,

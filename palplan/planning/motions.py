@@ -16,7 +16,7 @@ from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
 from palplan.ik.solve import solve_ik
 from palplan.planning.approach import extended_line, line_heights, vertical_line
-from palplan.planning.subspace import LevelSubspace
+from palplan.planning.subspace import LevelSubspace, settled
 from palplan.planning.transit import plan_transit
 from palplan.robot.kinematics import tool_pose, wrist_reach
 from palplan.robot.model import RobotModel
@@ -47,11 +47,12 @@ def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: l
             key = (kind, task.slot, previous.tobytes())
             if key not in solved:
                 targets = tool_targets(cell, box_pose)
-                solutions = [s for s in solve_ik(robot, targets, previous, cell.ik, weights)
-                             if subspace.distance(s.q) < 1e-4]
-                solved[key] = _snap(subspace.project(solutions[0].q), known.setdefault((kind, task.slot), [])) \
-                    if solutions else None
-                if not solutions:
+                level = (settled(robot, subspace, s.q, targets, cell.ik.position_tolerance,
+                                 cell.ik.orientation_tolerance)
+                         for s in solve_ik(robot, targets, previous, cell.ik, weights))
+                q_level = next((q for q in level if q is not None), None)  # the best that settles
+                solved[key] = None if q_level is None else _snap(q_level, known.setdefault((kind, task.slot), []))
+                if q_level is None:
                     problems.append(f"{task.label} {kind} at {np.round(box_pose[:3, 3], 4).tolist()}: "
                                     + diagnose_unreachable(cell, robot, targets, previous, weights))
             q = solved[key]
@@ -85,8 +86,12 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
     limits = f"[{math.degrees(robot.lower[0]):.0f}, {math.degrees(robot.upper[0]):.0f}] deg"
     if relaxed:
         a1 = math.degrees(relaxed[0].q[0])
-        return (f"no IK solution within the joint limits; it needs A1 ({name}) = {a1:.1f} deg, "
-                f"outside A1's range {limits}")
+        if not robot.lower[0] <= relaxed[0].q[0] <= robot.upper[0]:
+            return (f"no IK solution within the joint limits; it needs A1 ({name}) = {a1:.1f} deg, "
+                    f"outside A1's range {limits}")
+        return (f"no IK solution with the tool pointing down within the joint limits (one reaches the pose "
+                f"with A1 = {a1:.1f} deg, A5 = {math.degrees(relaxed[0].q[4]):.1f} deg, but off the level-tool "
+                f"sub-space or outside another joint's limits)")
     delta = targets[0][:3, 3] - robot.base_translation
     where = (f"azimuth {math.degrees(math.atan2(delta[1], delta[0])):.1f} deg, "
              f"{float(np.hypot(delta[0], delta[1])):.3f} m from the A1 axis")

@@ -14,11 +14,12 @@ import numpy as np
 
 from palplan.cellfile.schema import Cell
 from palplan.errors import CellError
-from palplan.geometry import tilt_angle
-from palplan.robot.kinematics import tool_pose
+from palplan.geometry import rotation_angle, tilt_angle
+from palplan.robot.kinematics import tool_pose, tool_pose_and_jacobian
 from palplan.robot.model import RobotModel
 
 FREE_JOINTS = (0, 1, 2, 5)  # A1, A2, A3, A6
+_SETTLE_STEPS = 8  # Newton steps onto the pose within the sub-space (quadratic: 2-3 are enough)
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,39 @@ class LevelSubspace:
     def distance(self, q: np.ndarray) -> float:
         """How far q is from the sub-space (rad)."""
         return float(np.max(np.abs(q - self.project(q))))
+
+
+def settled(robot: RobotModel, subspace: LevelSubspace, q: np.ndarray, targets: list[np.ndarray],
+            position_tolerance: float, orientation_tolerance: float) -> np.ndarray | None:
+    """q (an IK solution) projected onto the sub-space and corrected there to the nearest of the
+    equivalent target poses: Newton steps on the tool's position and yaw, four equations in
+    (A1, A2, A3, A6), the tool pointing down by construction. Near the wrist's singularity (A5 = 0)
+    the full iteration leaves A4 and A6 trading off and the plain projection would miss the pose.
+    None if the pose is not reached within the tolerances."""
+    x = subspace.reduced(q)
+    rates = subspace.full_rates(np.eye(len(FREE_JOINTS))).T  # (6, 4): dq/dx
+    for target in sorted(targets, key=lambda t: _yaw_error(tool_pose(robot, subspace.full(x)), t) ** 2):
+        y = x.copy()
+        for _ in range(_SETTLE_STEPS):
+            pose, jacobian = tool_pose_and_jacobian(robot, subspace.full(y))
+            error = np.append(target[:3, 3] - pose[:3, 3], _yaw_error(pose, target))
+            if np.max(np.abs(error)) < 1e-12:
+                break
+            rows = np.vstack([jacobian[:3], jacobian[5:6]]) @ rates  # position, then the turn about z
+            y = y + np.linalg.lstsq(rows, error, rcond=None)[0]
+        full = subspace.full(y)
+        pose = tool_pose(robot, full)
+        inside = bool(np.all(full >= robot.lower) and np.all(full <= robot.upper))
+        if (inside and np.linalg.norm(pose[:3, 3] - target[:3, 3]) < position_tolerance
+                and rotation_angle(pose[:3, :3], target[:3, :3]) < orientation_tolerance):
+            return full
+    return None
+
+
+def _yaw_error(pose: np.ndarray, target: np.ndarray) -> float:
+    """The turn about world z that takes the pose's x axis onto the target's (tool pointing down)."""
+    x, wanted = pose[:3, 0], target[:3, 0]
+    return float(np.arctan2(x[0] * wanted[1] - x[1] * wanted[0], x[0] * wanted[0] + x[1] * wanted[1]))
 
 
 def level_subspace(cell: Cell, robot: RobotModel) -> LevelSubspace:
