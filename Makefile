@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 THREE := node_modules/three/build/three.module.js
 
-.PHONY: plan test bench lint clean
+.PHONY: plan test bench profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,12 @@ test: $(STAMP) $(THREE)
 
 bench: $(STAMP)
 	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 3 --out out
+
+# one plan of the default cell in one process (PALPLAN_WORKERS=1: the child's share shows too)
+profile: $(STAMP) $(THREE)
+	mkdir -p out
+	PALPLAN_WORKERS=1 $(BIN)/pyinstrument -r html -o out/profile.html -m palplan plan cell/default.toml --out out
+	@echo "wrote out/profile.html"
 
 lint: $(STAMP)
 	$(BIN)/ruff check palplan tests
