@@ -71,10 +71,11 @@ def joint_limit_checks(robot: RobotModel, traj: Trajectory) -> list[CheckResult]
             _ratio_check("joint jerk", fd_jerk(q, h), robot.jerk_limit, t, "rad/s^3", names, fd)]
 
 
-def held_quality_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list[CheckResult]:
+def held_quality_checks(robot: RobotModel, cell: Cell, traj: Trajectory,
+                        poses: np.ndarray | None = None) -> list[CheckResult]:
     """Tilt, acceleration and jerk of the box (tool tip) wherever a box is held."""
     held = traj.box >= 0
-    poses = tool_poses(robot, traj.positions)
+    poses = tool_poses(robot, traj.positions) if poses is None else poses
     tips = poses[:, :3, 3]
     h = traj.period
     acc = np.linalg.norm(fd_acceleration(tips, h), axis=1)
@@ -145,12 +146,13 @@ def _describe_events(order: list[tuple[str, int]]) -> str:
     return f"[{text[:80]}{'...' if len(text) > 80 else ''}]"
 
 
-def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory) -> list[CheckResult]:
+def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory,
+                         poses: np.ndarray | None = None) -> list[CheckResult]:
     """Before each grasp and release the tool comes straight down, and after it goes straight up,
     for at least approach_length: measured as the height over which it stays in a thin vertical
     tube above the rest pose."""
     rule = cell.motion.approach_length
-    tips = tool_poses(robot, traj.positions)[:, :3, 3]
+    tips = (tool_poses(robot, traj.positions) if poses is None else poses)[:, :3, 3]
     shortest, where = math.inf, "-"
     for event in traj.events:
         k = int(round(event.time / traj.period))
@@ -310,7 +312,9 @@ def _geometry_key(scene: Scene, tasks: list[BoxTask]) -> tuple:
 
 
 def all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
-               stored_derivatives: bool = True) -> list[CheckResult]:
+               stored_derivatives: bool = True, poses: np.ndarray | None = None) -> list[CheckResult]:
+    """Every check; poses: the samples' tool poses, if already computed (they are the same here)."""
+    poses = tool_poses(robot, traj.positions) if poses is None else poses
     return (joint_limit_checks(robot, traj) + derivative_agreement_checks(robot, traj, stored_derivatives)
-            + held_quality_checks(robot, cell, traj) + task_checks(robot, cell, traj, tasks)
-            + vertical_line_checks(robot, cell, traj) + [clearance_check(robot, cell, traj, tasks)])
+            + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, tasks)
+            + vertical_line_checks(robot, cell, traj, poses) + [clearance_check(robot, cell, traj, tasks)])

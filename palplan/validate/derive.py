@@ -101,13 +101,13 @@ def rest_stretches(positions: np.ndarray, period: float, speed_tolerance: float,
 
 
 def scene_segments(robot: RobotModel, cell: Cell, tasks: list[BoxTask], times: np.ndarray,
-                   positions: np.ndarray, box: np.ndarray) -> list[Segment]:
-    """Maximal runs of samples that see the same scene."""
+                   positions: np.ndarray, box: np.ndarray, poses: np.ndarray | None = None) -> list[Segment]:
+    """Maximal runs of samples that see the same scene (poses: the samples' tool poses, if known)."""
     offset_inv = np.linalg.inv(box_in_tool_frame(cell))
     pick_tool = tasks[0].pick_pose @ offset_inv if tasks else None
     slot_tool = {t.index: t.place_pose @ offset_inv for t in tasks}
     height = cell.motion.approach_length + TUBE_RADIUS_M
-    tips = tool_poses(robot, positions)[:, :3, 3]
+    tips = (tool_poses(robot, positions) if poses is None else poses)[:, :3, 3]
     at_pick = _in_tube_many(tips, pick_tool, height) if pick_tool is not None else np.zeros(len(tips), dtype=bool)
     at_slot: dict[int, np.ndarray] = {}
 

@@ -13,6 +13,7 @@ from palplan.cellfile.pattern import BoxTask, box_tasks, boxes_per_pallet, palle
 from palplan.cellfile.schema import Cell
 from palplan.errors import CellError, TrajectoryReadError
 from palplan.export.csv_file import COLUMNS
+from palplan.robot.kinematics import tool_poses
 from palplan.robot.model import RobotModel, load_robot
 from palplan.types import Trajectory
 from palplan.validate.checks import CheckResult, all_checks
@@ -102,11 +103,13 @@ def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
 def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bool = True) -> list[CheckResult]:
     """All checks of an in-memory trajectory, with events and scenes derived from its samples."""
     tasks = box_tasks(cell, pallets_in(traj.box, cell))
+    poses = tool_poses(robot, traj.positions)  # once, for the scenes, the box and the lines
     derived = Trajectory(times=traj.times, positions=traj.positions, velocities=traj.velocities,
                          accelerations=traj.accelerations, box=traj.box,
                          events=tuple(events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)),
-                         segments=tuple(scene_segments(robot, cell, tasks, traj.times, traj.positions, traj.box)))
-    return all_checks(robot, cell, derived, tasks, stored)
+                         segments=tuple(scene_segments(robot, cell, tasks, traj.times, traj.positions, traj.box,
+                                                       poses)))
+    return all_checks(robot, cell, derived, tasks, stored, poses)
 
 
 def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
