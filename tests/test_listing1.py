@@ -35,3 +35,16 @@ def test_a_pallet_beyond_the_arm_is_rejected_as_out_of_reach_with_the_distances(
         distance = float(re.search(r"the wrist point ([0-9.]+) m from A2", line).group(1))
         assert distance > 0.780
     assert not out.exists() or not any(out.rglob("*"))
+
+
+def test_a_pick_at_the_edge_of_reach_is_rejected_for_its_vertical_line(cell_copy, tmp_path, capsys):
+    """The pick moved to (0.707, 0.398): its grasp is reachable, at 6 mm short of full stretch, but
+    2 cm up its vertical line leaves the arm's reach; the error says so with the distances."""
+    text = cell_copy.read_text().replace("center_m = [0.69, 0.20, 0.62]", "center_m = [0.707, 0.398, 0.62]")
+    cell_copy.write_text(text)
+    out = tmp_path / "out"
+    assert main(["plan", str(cell_copy), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "grasp box 1) approach: the vertical line is unreachable" in err
+    assert "beyond the arm's reach: the wrist point" in err and "the arm reaches 0.7799 m" in err
+    assert not out.exists() or not any(out.rglob("*"))

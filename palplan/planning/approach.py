@@ -11,7 +11,7 @@ from palplan.errors import UnreachableError
 from palplan.geometry import rotation_angle, translate
 from palplan.ik.solve import accepts, iterate_many
 from palplan.planning.subspace import LevelSubspace, settled
-from palplan.robot.kinematics import tool_pose
+from palplan.robot.kinematics import tool_pose, wrist_reach
 from palplan.robot.model import RobotModel
 from palplan.types import VerticalLine
 
@@ -43,9 +43,12 @@ def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray
             level = settled(robot, subspace, level, [target], settings.position_tolerance,
                             settings.orientation_tolerance)
         if level is None:
+            distance, reach = wrist_reach(robot, target)
+            why = (f"beyond the arm's reach: the wrist point {distance:.4f} m from A2, the arm reaches {reach:.4f} m"
+                   if distance > reach else f"IK residual {result.position_error:.2e} m, the wrist point "
+                   f"{distance:.4f} m from A2 within the arm's {reach:.4f} m")
             raise UnreachableError(cell_path, [f"{label}: the vertical line is unreachable "
-                                               f"{height:.3f} m above the rest pose "
-                                               f"(IK residual {result.position_error:.2e} m)"])
+                                               f"{height:.3f} m above the rest pose ({why})"])
         points.append(level)
     return np.array(points)
 
