@@ -13,7 +13,8 @@ from palplan.cellfile.pattern import BoxTask, box_tasks
 from palplan.cellfile.schema import Cell
 from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
-from palplan.errors import PlanningError
+from palplan.collision.world import resting_box_conflicts
+from palplan.errors import CellError, PlanningError
 from palplan.parallel import SharedWork
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
@@ -88,6 +89,10 @@ def plan(cell_path: str, pallets: int = 1,
     cell = watch.run("cell", load_cell, cell_path)
     robot = watch.run("robot model", load_robot, cell)
     tasks = box_tasks(cell, pallets)
+    conflicts = resting_box_conflicts(cell, tasks)
+    if conflicts:
+        field_name = conflicts[0][0]
+        raise CellError(cell.path, field_name, "; ".join(reason for f, reason in conflicts if f == field_name))
     subspace = level_subspace(cell, robot)
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding

@@ -48,3 +48,18 @@ def test_not_toml(tmp_path):
     bad.write_text("[cell\nname=")
     with pytest.raises(CellError, match="not valid TOML"):
         load_cell(bad)
+
+
+def test_a_slot_inside_the_robot_base_is_a_bad_cell(cell_copy, tmp_path, capsys):
+    """The pallet moved to (-0.097, 0.526): stack 1's boxes reach 4 mm into the cylindrical robot
+    base (its radius 0.24, the boxes' near side at y = 0.236). A cell no plan can keep: exit 2,
+    naming the field, the slots and the obstacle, before any planning."""
+    _edit(cell_copy, "center_m = [0.0, 0.60, 0.05]", "center_m = [-0.097, 0.526, 0.05]")
+    out = tmp_path / "out"
+    assert main(["plan", str(cell_copy), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "pallet.stacks_xy_m" in err
+    assert "the slot of box 1 (stack 1, layer 1) is 4.0 mm into cylinder_base" in err
+    assert "the slot of box 3 (stack 1, layer 2) is 4.0 mm into cylinder_base" in err
+    assert "box 2" not in err  # stack 2 is clear
+    assert not out.exists() or not any(out.rglob("*"))

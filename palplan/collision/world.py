@@ -52,6 +52,32 @@ def _transform(pose: np.ndarray) -> fcl.Transform:
     return fcl.Transform(pose[:3, :3], pose[:3, 3])
 
 
+def resting_box_conflicts(cell: Cell, tasks: list[BoxTask]) -> list[tuple[str, str]]:
+    """(field, reason) for every box at rest (at the pick, and in every slot of a pallet) nearer
+    than the clearance to an obstacle other than what it stands on: a cell no plan can keep."""
+    found = []
+    request = fcl.DistanceRequest(enable_signed_distance=True)
+    box = fcl_geometry("box", cell.box.size, 0.0)
+    obstacles = [(o.name, fcl.CollisionObject(fcl_geometry(o.shape, o.size, 0.0), fcl.Transform(np.eye(3), o.center)))
+                 for o in cell.obstacles]
+    resting = [("pick.center_m", "the box at the pick", tasks[0].pick_pose, tasks[0].pick_support)] if tasks else []
+    resting += [("pallet.stacks_xy_m", f"the slot of {t.label}", t.place_pose, t.place_support)
+                for t in tasks if t.pallet == 0]
+    for field_name, what, pose, support in resting:
+        placed = fcl.CollisionObject(box, _transform(pose))
+        for name, obstacle in obstacles:
+            if name == support:
+                continue
+            distance = fcl.distance(placed, obstacle, request, fcl.DistanceResult())
+            if distance < cell.motion.clearance_min:
+                where = (f"touching {name}" if abs(distance) < 5e-5 else
+                         f"{distance * 1000:.1f} mm from {name}" if distance > 0 else
+                         f"{-distance * 1000:.1f} mm into {name}")
+                found.append((field_name, f"{what} is {where}, under the clearance of "
+                                          f"{cell.motion.clearance_min * 1000:.0f} mm"))
+    return found
+
+
 def box_in_tool_frame(cell: Cell) -> np.ndarray:
     """Pose of a held box's centre in the tool frame: gripped on its top face, tool z into the box."""
     return make_pose(rot_x(np.pi), np.array([0.0, 0.0, cell.box.size[2] / 2.0]))
