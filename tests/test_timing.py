@@ -154,3 +154,25 @@ def test_vectorised_sampling_matches_ruckigs_own_evaluation(dofs, seed, sync):
     expected = np.array([trajectory.at_time(float(t)) for t in times])
     got = np.stack(states_at(trajectory, times), axis=1)
     assert np.max(np.abs(got - expected)) < 1e-12
+
+
+def test_a_grasps_arrival_counts_the_box_over_its_last_samples_as_the_whole_motion_would(robot, cell):
+    """motion_ratios of a motion ending in a grasp, box quantities from its tail only: the same
+    last values as from all its samples, zero before them (the validator counts the box from the
+    arrival sample, and the differences reaching it)."""
+    from types import SimpleNamespace
+
+    from palplan.timing.fit import ARRIVAL_SAMPLES, motion_ratios, peak_ratios
+
+    rng = np.random.default_rng(3)
+    q = cell.robot.home + np.cumsum(np.cumsum(rng.normal(0.0, 1e-4, (300, 6)), axis=0), axis=0)
+    motion = SimpleNamespace(held=None, end=SimpleNamespace(kind="grasp"))
+    got = motion_ratios(robot, cell, q, motion)
+    whole = peak_ratios(robot, cell, q, True)
+    for name in whole:
+        assert len(got[name]) == len(whole[name])
+    for name in ("box acceleration", "box jerk"):
+        assert np.allclose(got[name][-ARRIVAL_SAMPLES:], whole[name][-ARRIVAL_SAMPLES:], rtol=1e-12, atol=1e-12)
+        assert np.all(got[name][:-ARRIVAL_SAMPLES] == 0.0) and np.any(whole[name][:-ARRIVAL_SAMPLES] > 0.0)
+    free = motion_ratios(robot, cell, q, SimpleNamespace(held=None, end=SimpleNamespace(kind="release")))
+    assert "box jerk" not in free

@@ -8,10 +8,10 @@ import numpy as np
 
 from palplan.cellfile.schema import IKSettings
 from palplan.errors import UnreachableError
-from palplan.geometry import rotation_angle, translate
+from palplan.geometry import translate
 from palplan.ik.solve import accepts, iterate_many
-from palplan.planning.subspace import LevelSubspace, settled
-from palplan.robot.kinematics import tool_pose, wrist_reach
+from palplan.planning.subspace import LevelSubspace, at_pose, settled
+from palplan.robot.kinematics import wrist_reach
 from palplan.robot.model import RobotModel
 from palplan.types import VerticalLine
 
@@ -39,7 +39,8 @@ def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray
         # the projection onto the sub-space is exact unless the wrist is near its singularity;
         # there the point is settled onto the pose within the sub-space
         level = subspace.project(result.q) if accepts(result, settings) else None
-        if level is not None and not _at(robot, level, target, settings):
+        if level is not None and not at_pose(robot, level, target, settings.position_tolerance,
+                                             settings.orientation_tolerance):
             level = settled(robot, subspace, level, [target], settings.position_tolerance,
                             settings.orientation_tolerance)
         if level is None:
@@ -51,12 +52,6 @@ def vertical_line(robot: RobotModel, subspace: LevelSubspace, rest_q: np.ndarray
                                                f"{height:.3f} m above the rest pose ({why})"])
         points.append(level)
     return np.array(points)
-
-
-def _at(robot: RobotModel, q: np.ndarray, target: np.ndarray, settings: IKSettings) -> bool:
-    pose = tool_pose(robot, q)
-    return bool(np.linalg.norm(pose[:3, 3] - target[:3, 3]) < settings.position_tolerance
-                and rotation_angle(pose[:3, :3], target[:3, :3]) < settings.orientation_tolerance)
 
 
 def extended_line(robot: RobotModel, subspace: LevelSubspace, line: VerticalLine, rest_pose: np.ndarray,

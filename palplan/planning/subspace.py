@@ -79,12 +79,18 @@ def settled(robot: RobotModel, subspace: LevelSubspace, q: np.ndarray, targets: 
             rows = np.vstack([jacobian[:3], jacobian[5:6]]) @ rates  # position, then the turn about z
             y = y + np.linalg.lstsq(rows, error, rcond=None)[0]
         full = subspace.full(y)
-        pose = tool_pose(robot, full)
         inside = bool(np.all(full >= robot.lower) and np.all(full <= robot.upper))
-        if (inside and np.linalg.norm(pose[:3, 3] - target[:3, 3]) < position_tolerance
-                and rotation_angle(pose[:3, :3], target[:3, :3]) < orientation_tolerance):
+        if inside and at_pose(robot, full, target, position_tolerance, orientation_tolerance):
             return full
     return None
+
+
+def at_pose(robot: RobotModel, q: np.ndarray, target: np.ndarray, position_tolerance: float,
+            orientation_tolerance: float) -> bool:
+    """Whether q puts the tool on the target pose within the tolerances (m, rad)."""
+    pose = tool_pose(robot, q)
+    return bool(np.linalg.norm(pose[:3, 3] - target[:3, 3]) < position_tolerance
+                and rotation_angle(pose[:3, :3], target[:3, :3]) < orientation_tolerance)
 
 
 def _yaw_error(pose: np.ndarray, target: np.ndarray) -> float:

@@ -66,12 +66,17 @@ def motion_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, motion: MotionPa
     """peak_ratios as the validator counts them for this motion: the box's wherever it is held,
     and over the last samples of a motion that ends in a grasp (the box counts from the arrival
     sample on, and the differences reaching it are counted)."""
-    holding, grasp = motion.held is not None, motion.end.kind == "grasp"
-    ratios = peak_ratios(robot, cell, q, holding or grasp)
-    if grasp and not holding:
+    holding = motion.held is not None
+    ratios = peak_ratios(robot, cell, q, holding)
+    if motion.end.kind == "grasp" and not holding:
+        # the box's differences over the last samples only: from the tail, whose own first values
+        # (the rest padded before it) are not used (a jerk reaches 3 samples back)
+        tail = peak_ratios(robot, cell, q[-(ARRIVAL_SAMPLES + 3):], True)
         for name in ("box acceleration", "box jerk"):
-            values = ratios[name]
-            values[:max(0, len(values) - ARRIVAL_SAMPLES)] = 0.0
+            values = np.zeros(len(ratios["joint jerk" if name == "box jerk" else "joint acceleration"]))
+            count = min(ARRIVAL_SAMPLES, len(values), len(tail[name]))
+            values[len(values) - count:] = tail[name][len(tail[name]) - count:]
+            ratios[name] = values
     return ratios
 
 

@@ -57,7 +57,7 @@ class PathRates:
 
     times: np.ndarray
     joint: tuple[np.ndarray, np.ndarray, np.ndarray]  # q', q'', q'''
-    tool: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # p', p'', p''' (only where the box counts)
+    tool: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # p', p'', p''' at the instants box_at
     box_at: np.ndarray | None = None  # (K,) the instants where the box's bounds apply
 
 
@@ -97,10 +97,12 @@ def path_rates(robot: RobotModel, law: MotionLaw, times: np.ndarray, box_at: np.
     spans = (after - before)[:, None]
     joint = (qd[1], qdd[1], (qdd[2] - qdd[0]) / spans)
     tool = None
-    if box_at is not None:
-        velocity, acceleration = tool_rates(robot, q.reshape(-1, 6), qd.reshape(-1, 6), qdd.reshape(-1, 6))
-        velocity, acceleration = velocity.reshape(3, count, 3), acceleration.reshape(3, count, 3)
-        tool = (velocity[1], acceleration[1], (acceleration[2] - acceleration[0]) / spans)
+    if box_at is not None:  # only where the box counts: forward kinematics per instant is the cost
+        n = int(np.count_nonzero(box_at))
+        velocity, acceleration = tool_rates(robot, q[:, box_at].reshape(-1, 6), qd[:, box_at].reshape(-1, 6),
+                                            qdd[:, box_at].reshape(-1, 6))
+        velocity, acceleration = velocity.reshape(3, n, 3), acceleration.reshape(3, n, 3)
+        tool = (velocity[1], acceleration[1], (acceleration[2] - acceleration[0]) / spans[box_at])
     return PathRates(times, joint, tool, box_at)
 
 
@@ -116,12 +118,11 @@ def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, 
     active = None  # the bounds the last program needed: the same rows in the next
     for _ in range(settings.clock_iterations):
         b = basis.evaluate(coefficients, 0)
-        blocks, limits = _bounds(robot, cell, rates, basis, coefficients, aim)
+        rows, right = _bounds(robot, cell, rates, basis, coefficients, aim)
         trust = basis.matrix([basis.values[0], -basis.values[0]])
         trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
                                        -np.maximum(b / settings.clock_trust, lowest)])
         gain = -basis.matrix([basis.values[0]]).T @ (weights * b**-1.5)  # d(time)/d(coefficients), halved
-        rows, right = basis.matrix(blocks), np.concatenate(limits)
         kept = rows @ coefficients >= _NEAR * right
         solved = _solve(gain, rows, right, trust, trust_limits, kept if active is None else kept | active)
         if solved is None:
@@ -146,6 +147,10 @@ class _Basis:
         every = BSpline(knots, np.eye(count), 3, extrapolate=False)
         values = np.stack([np.take_along_axis(np.nan_to_num(every(times, nu)), columns, axis=1) for nu in range(3)])
         return _Basis(values, first, count)
+
+    def at_instants(self, mask: np.ndarray) -> _Basis:
+        """The same B-splines at the instants `mask` only."""
+        return _Basis(self.values[:, mask], self.first[mask], self.count)
 
     def evaluate(self, coefficients: np.ndarray, nu: int) -> np.ndarray:
         return np.sum(self.values[nu] * coefficients[self.first[:, None] + np.arange(4)], axis=1)
@@ -204,47 +209,59 @@ def _knots(duration: float, spacing: float) -> np.ndarray:
 
 
 def _bounds(robot: RobotModel, cell: Cell, rates: PathRates, basis: _Basis, coefficients: np.ndarray,
-            aim: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Blocks of rows (basis.rows) and their right-hand sides: the bounds at every instant,
-    linearised at `coefficients`."""
-    b, db, ddb = (basis.evaluate(coefficients, nu) for nu in range(3))
-    blocks: list[np.ndarray] = []
-    limits: list[np.ndarray] = []
-
-    def both_signs(expression: np.ndarray, limit: np.ndarray, tangent: np.ndarray | float = 0.0) -> None:
-        blocks.extend([expression + tangent, -expression + tangent])
-        limits.extend([np.broadcast_to(limit, len(b))] * 2)
-
-    def jerk(c0, c1, c2, limit) -> None:
-        """|c0 b + c1 b' + c2 b''| <= limit / sqrt(b), its right side by the tangent at the last b."""
-        both_signs(basis.rows(c0, c1, c2), 1.5 * limit / np.sqrt(b), basis.rows(0.5 * limit / b**1.5, 0.0 * b))
-
+            aim: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray]:
+    """Rows and right-hand sides of the bounds, linearised at `coefficients`: the joints' at every
+    instant, the box's where it counts."""
+    joints = _Rows(basis, coefficients, aim)
     q1, q2, q3 = rates.joint
     for j in range(q1.shape[1]):
         if not np.any(q1[:, j]):
             continue
-        blocks.append(basis.rows(q1[:, j] ** 2, 0.0 * b))
-        limits.append((aim * robot.velocity_limit[j]) ** 2)
-        both_signs(basis.rows(q2[:, j], 0.5 * q1[:, j]), aim * robot.acceleration_limit[j])
-        jerk(q3[:, j], 1.5 * q2[:, j], 0.5 * q1[:, j], aim * robot.jerk_limit[j])
-    if rates.tool is not None:
-        p1, p2, p3 = rates.tool
-        acceleration = p2 * b[:, None] + 0.5 * p1 * db[:, None]
-        jerk_now = p3 * b[:, None] + 1.5 * p2 * db[:, None] + 0.5 * p1 * ddb[:, None]
-        counts = rates.box_at.astype(float)  # 0: a row 0 <= 1 where the box does not count
-        first = len(blocks)
+        joints.add(basis.rows(q1[:, j] ** 2, 0.0 * q1[:, j]), (joints.aim * robot.velocity_limit[j]) ** 2)
+        joints.both_signs(basis.rows(q2[:, j], 0.5 * q1[:, j]), joints.aim * robot.acceleration_limit[j])
+        joints.jerk(q3[:, j], 1.5 * q2[:, j], 0.5 * q1[:, j], joints.aim * robot.jerk_limit[j])
+    if rates.tool is None:
+        return joints.matrix()
+    box = _Rows(basis.at_instants(rates.box_at), coefficients, aim[rates.box_at])
+    p1, p2, p3 = rates.tool
+    b, db, ddb = box.b[:, None], box.db[:, None], box.ddb[:, None]
 
-        def dot(u, v):
-            return np.einsum("ij,ij->i", u, v)
+    def dot(u, v):
+        return np.einsum("ij,ij->i", u, v)
 
-        for axis, share in zip(_frames(acceleration), (_ALONG, _ACROSS, _ACROSS)):
-            both_signs(basis.rows(dot(axis, p2), 0.5 * dot(axis, p1)), share * aim * cell.motion.box_acceleration_max)
-        for axis, share in zip(_frames(jerk_now), (_ALONG, _ACROSS, _ACROSS)):
-            jerk(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1), share * aim * cell.motion.box_jerk_max)
-        for i in range(first, len(blocks)):
-            blocks[i] = blocks[i] * counts[:, None]
-            limits[i] = np.where(rates.box_at, limits[i], 1.0)
-    return blocks, limits
+    for axis, share in zip(_frames(p2 * b + 0.5 * p1 * db), (_ALONG, _ACROSS, _ACROSS)):
+        box.both_signs(box.basis.rows(dot(axis, p2), 0.5 * dot(axis, p1)),
+                       share * box.aim * cell.motion.box_acceleration_max)
+    for axis, share in zip(_frames(p3 * b + 1.5 * p2 * db + 0.5 * p1 * ddb), (_ALONG, _ACROSS, _ACROSS)):
+        box.jerk(dot(axis, p3), 1.5 * dot(axis, p2), 0.5 * dot(axis, p1), share * box.aim * cell.motion.box_jerk_max)
+    (joint_rows, joint_limits), (box_rows, box_limits) = joints.matrix(), box.matrix()
+    return sparse.vstack([joint_rows, box_rows], format="csr"), np.concatenate([joint_limits, box_limits])
+
+
+class _Rows:
+    """Bounds at some instants (basis): blocks of rows, each (K, 4) on the basis, and their limits."""
+
+    def __init__(self, basis: _Basis, coefficients: np.ndarray, aim: np.ndarray) -> None:
+        self.basis, self.aim = basis, aim
+        self.b, self.db, self.ddb = (basis.evaluate(coefficients, nu) for nu in range(3))
+        self.blocks: list[np.ndarray] = []
+        self.limits: list[np.ndarray] = []
+
+    def add(self, block: np.ndarray, limit: np.ndarray) -> None:
+        self.blocks.append(block)
+        self.limits.append(np.broadcast_to(limit, len(self.b)))
+
+    def both_signs(self, expression: np.ndarray, limit: np.ndarray, tangent: np.ndarray | float = 0.0) -> None:
+        self.add(expression + tangent, limit)
+        self.add(-expression + tangent, limit)
+
+    def jerk(self, c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, limit: np.ndarray) -> None:
+        """|c0 b + c1 b' + c2 b''| <= limit / sqrt(b), its right side by the tangent at the last b."""
+        self.both_signs(self.basis.rows(c0, c1, c2), 1.5 * limit / np.sqrt(self.b),
+                        self.basis.rows(0.5 * limit / self.b**1.5, 0.0 * self.b))
+
+    def matrix(self) -> tuple[sparse.csr_matrix, np.ndarray]:
+        return self.basis.matrix(self.blocks), np.concatenate(self.limits)
 
 
 def _frames(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -34,7 +34,7 @@ def load_trajectory_file(path: str, cell_path: str | None = None) -> LoadedTraje
         raise TrajectoryReadError(f"{path}: {broken[0].name} fails ({broken[0].where}); see palplan validate")
     box = raw.column("box")
     tasks = box_tasks(cell, 1 if box is None else pallets_in(box, cell))
-    traj, _ = trajectory_from_raw(raw, robot, cell, tasks)
+    traj, _, _ = trajectory_from_raw(raw, robot, cell, tasks)
     recorded = (raw.metadata or {}).get("segments")
     if isinstance(recorded, list) and recorded:
         segments = [(str(s["kind"]), float(s["start_s"]), float(s["end_s"]), int(s.get("box", -1)))

@@ -82,7 +82,8 @@ def structure_checks(raw: RawTrajectory, cell: Cell) -> list[CheckResult]:
 
 
 def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
-                        tasks: list[BoxTask]) -> tuple[Trajectory, bool]:
+                        tasks: list[BoxTask]) -> tuple[Trajectory, bool, np.ndarray]:
+    """The trajectory, whether the file stores its derivatives, and its samples' tool poses."""
     t = raw.column("t")
     q = np.column_stack([raw.column(c) for c in POSITION_COLUMNS])
     h = cell.motion.sample_period
@@ -95,9 +96,10 @@ def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
     box_column = raw.column("box")
     box = np.full(len(t), -1, dtype=int) if box_column is None else box_column.astype(int)
     events = events_from_box_column(robot, cell, t, q, box)
-    segments = scene_segments(robot, cell, tasks, t, q, box)
+    poses = tool_poses(robot, q)
+    segments = scene_segments(robot, cell, tasks, t, q, box, poses)
     return Trajectory(times=t, positions=q, velocities=qd, accelerations=qdd, box=box,
-                      events=tuple(events), segments=tuple(segments)), stored
+                      events=tuple(events), segments=tuple(segments)), stored, poses
 
 
 def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bool = True) -> list[CheckResult]:
@@ -148,8 +150,8 @@ def validate_file(trajectory_path: str, cell_path: str | None = None) -> Validat
                                 skipped="the other checks need a sound structure")
     box = raw.column("box")
     tasks = box_tasks(cell, 1 if box is None else pallets_in(box, cell))
-    traj, stored = trajectory_from_raw(raw, robot, cell, tasks)
-    checks = structure + all_checks(robot, cell, traj, tasks, stored)
+    traj, stored, poses = trajectory_from_raw(raw, robot, cell, tasks)
+    checks = structure + all_checks(robot, cell, traj, tasks, stored, poses)
     return ValidationReport(trajectory_path, resolved, count, float(traj.times[-1]), checks)
 
 
