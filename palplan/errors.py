@@ -16,14 +16,21 @@ class CellError(PalplanError):
         self.reason = reason
         super().__init__(f"{path}: {field}: {reason}")
 
+    def __reduce__(self):  # by its own arguments: raised in the other core, re-raised here
+        return type(self), (self.path, self.field, self.reason)
+
 
 class UnreachableError(PalplanError):
     """One or more task poses have no inverse-kinematics solution within the joint limits."""
 
     def __init__(self, cell_path: str, problems: list[str]) -> None:
+        self.cell_path = cell_path
         self.problems = problems
         lines = "\n".join(f"  - {p}" for p in problems)
         super().__init__(f"{cell_path}: unreachable poses:\n{lines}")
+
+    def __reduce__(self):
+        return type(self), (self.cell_path, self.problems)
 
 
 class PlanningError(PalplanError):

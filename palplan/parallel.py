@@ -84,7 +84,7 @@ class SharedWork:
         done = self._work()
         try:
             theirs, seconds = self._receive.recv()
-        except EOFError:
+        except Exception:  # a dead child (EOFError), or a result that cannot be rebuilt here: redone
             theirs, seconds = {}, 0.0
         finally:
             self._process.join()

@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from palplan.errors import CellError, PlanningError, UnreachableError
 from palplan.parallel import SharedWork
 
 
@@ -32,6 +33,51 @@ def test_a_result_the_child_cannot_send_back_is_computed_again_here():
     # a lambda cannot be pickled: whatever the child computed is lost and redone by the parent
     results = SharedWork(lambda i: (lambda: i) if os.getpid() != parent else i, range(10)).results()
     assert results == list(range(10))
+
+
+class _NotRebuilt(Exception):
+    """Pickles, but cannot be rebuilt from its pickle (its __init__ wants two arguments)."""
+
+    def __init__(self, a, b):
+        super().__init__(f"{a} {b}")
+
+
+def test_a_result_the_parent_cannot_rebuild_is_computed_again_here():
+    parent = os.getpid()
+
+    def fn(i):
+        if os.getpid() != parent:
+            raise _NotRebuilt(i, "in the child")
+        return i
+
+    assert SharedWork(fn, range(10)).results() == list(range(10))
+
+
+@pytest.mark.parametrize("error", [
+    CellError("cell/x.toml", "pallet.stacks_xy_m", "a slot is 4.0 mm into cylinder_base"),
+    UnreachableError("cell/x.toml", ["box 1 release: out of the arm's reach", "box 2 grasp: beyond A1"]),
+    PlanningError("motion 3: no transit found"),
+])
+def test_palplan_errors_raised_in_the_child_come_back_whole(error):
+    """The lines and transits are solved on both cores: an error in the child is raised here
+    with the same type, message and fields."""
+    import time
+
+    parent, done_here = os.getpid(), []
+
+    def fn(i):
+        if os.getpid() == parent:
+            done_here.append(i)
+            time.sleep(0.2)  # the parent slow: the child takes the items after the first
+        if i == 5:
+            raise error
+        return i
+
+    with pytest.raises(type(error)) as raised:
+        SharedWork(fn, range(8)).results()
+    assert str(raised.value) == str(error)
+    assert vars(raised.value) == vars(error)
+    assert 5 not in done_here  # the child's own error, not the item done again here
 
 
 def test_one_worker_when_asked(monkeypatch):

@@ -14,7 +14,7 @@ from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import level_subspace
 from palplan.robot.kinematics import tool_positions
 from palplan.timing.fit import fit_limits, peak_ratios, setup_candidates
-from palplan.timing.warp import _knots, _resampled, new_clock, path_rates, warped
+from palplan.timing.warp import _Basis, _knots, _program, _resampled, _solve, new_clock, path_rates, warped
 from palplan.validate.derivatives import fd_acceleration, fd_velocity
 
 
@@ -132,3 +132,22 @@ def _bounded_clock(robot, cell, law, aims):
     assert np.all(box_acceleration <= aim[:, 0] * cell.motion.box_acceleration_max)
     assert np.all(box_jerk <= aim[:, 0] * cell.motion.box_jerk_max)
     return clock
+
+
+def test_the_next_program_started_from_the_last_basis_reaches_the_same_optimum(robot, cell, held_motion):
+    """The second program, re-linearised at the first's answer, starts from the first's final
+    basis: the same optimum as solved from nothing, within every one of its bounds."""
+    _, law, _ = held_motion
+    rates = path_rates(robot, law, _instants(cell, law), np.ones(len(_instants(cell, law)), dtype=bool))
+    basis = _Basis.at(_knots(law.duration, cell.timing.clock_knot_spacing), rates.times)
+    aim = np.full(len(rates.times), cell.timing.clock_aim)
+    first = _program(robot, cell, rates, basis, np.ones(basis.count), aim)
+    coefficients, active, warm = _solve(*first)
+    gain, rows, right, trust, trust_limits, kept = _program(robot, cell, rates, basis, coefficients, aim)
+    cold = _solve(gain, rows, right, trust, trust_limits, kept | active)
+    warmed = _solve(gain, rows, right, trust, trust_limits, kept | active, warm)
+    assert cold is not None and warmed is not None
+    assert abs(gain @ warmed[0] - gain @ cold[0]) <= 1e-9 * abs(gain @ cold[0])
+    assert np.all(rows @ warmed[0] <= right + 1e-9 * np.maximum(np.abs(right), 1.0))
+    assert np.all(trust @ warmed[0] <= trust_limits + 1e-9)
+    assert gain @ warmed[0] < gain @ coefficients  # the second program gains on the first

@@ -127,17 +127,26 @@ def _a6_for_yaw(robot: RobotModel, seed: np.ndarray, target: np.ndarray, near: f
 
 
 def solve_ik(robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray, settings: IKSettings,
-             weights: np.ndarray, lower: np.ndarray | None = None,
-             upper: np.ndarray | None = None) -> list[IKResult]:
+             weights: np.ndarray, lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+             known: dict[bytes, IKResult] | None = None) -> list[IKResult]:
     """Every accepted solution for any of the equivalent `targets`, best first.
 
     Best = closest to `previous` (weighted joint distance) plus a penalty for closeness to limits.
+    known: runs done before (same target, seed and limits give the same result: each run of the
+    lockstep is on its own), filled in with the new ones; the same pose is solved again from
+    every configuration before it, mostly from the same posture seeds.
     """
     lower = robot.lower if lower is None else lower
     upper = robot.upper if upper is None else upper
     runs = [(target, seed) for target in targets
             for seed in seed_configurations(robot, target, previous, lower, upper)]
-    results = iterate_many(robot, [t for t, _ in runs], [s for _, s in runs], settings, lower, upper)
+    known = {} if known is None else known
+    keys = [t.tobytes() + s.tobytes() + lower.tobytes() + upper.tobytes() for t, s in runs]
+    new = [i for i, key in enumerate(keys) if key not in known]
+    fresh = iterate_many(robot, [runs[i][0] for i in new], [runs[i][1] for i in new], settings, lower,
+                         upper) if new else []
+    known.update((keys[i], result) for i, result in zip(new, fresh))
+    results = [known[key] for key in keys]
     found: list[IKResult] = []
     for result in results:
         if accepts(result, settings):

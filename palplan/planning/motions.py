@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -14,7 +14,8 @@ from palplan.collision.fast import FastWorld
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z
-from palplan.ik.solve import solve_ik
+from palplan.ik.solve import IKResult, solve_ik
+from palplan.parallel import SharedWork
 from palplan.planning.approach import extended_line, line_heights, vertical_line
 from palplan.planning.subspace import LevelSubspace, settled
 from palplan.planning.transit import plan_transit
@@ -42,6 +43,7 @@ def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: l
     previous = home.q
     solved: dict[tuple, np.ndarray | None] = {}
     known: dict[tuple, list[np.ndarray]] = {}  # solutions found per slot
+    runs: dict[bytes, IKResult] = {}  # the IK's runs, by target, seed and limits
     for task in tasks:
         for kind, box_pose in (("grasp", task.pick_pose), ("release", task.place_pose)):
             key = (kind, task.slot, previous.tobytes())
@@ -49,7 +51,7 @@ def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: l
                 targets = tool_targets(cell, box_pose)
                 level = (settled(robot, subspace, s.q, targets, cell.ik.position_tolerance,
                                  cell.ik.orientation_tolerance)
-                         for s in solve_ik(robot, targets, previous, cell.ik, weights))
+                         for s in solve_ik(robot, targets, previous, cell.ik, weights, known=runs))
                 q_level = next((q for q in level if q is not None), None)  # the best that settles
                 solved[key] = None if q_level is None else _snap(q_level, known.setdefault((kind, task.slot), []))
                 if q_level is None:
@@ -107,13 +109,61 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
 def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
                  states: list[RestState], world: FastWorld, max_step: float) -> list[MotionPath]:
     """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
-    transit (a polyline of vias) between their tops."""
+    transit (a polyline of vias) between their tops. The lines (once per rest state), then the
+    transits, are shared with the other core; every result depends only on its own inputs."""
+    plans = _motion_plans(tasks, states)
+    unique = [p for p in plans if p.reuses is None]
+    # each rest state's lines, labelled by the first motion that uses them: the same error as
+    # when solved motion by motion (a line failing first in motion order is raised first)
+    first_use: dict[bytes, tuple[RestState, str, str]] = {}
+    for p in unique:
+        for state, name in ((p.start, "retreat"), (p.end, "approach")):
+            if state.kind != "home":
+                first_use.setdefault(_line_key(state), (state, f"{p.label} {name}", p.label))
     heights = line_heights(cell.motion.approach_length, cell.motion.approach_length,
                            cell.planner.line_point_spacing)
-    placed: list[int] = []
+
+    def lines_of(use: tuple[RestState, str, str]) -> tuple[VerticalLine, dict[float, VerticalLine | None]]:
+        state, label, motion_label = use
+        exact = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose, heights, cell.ik,
+                                                    label, cell.path))
+        return exact, _longer_lines(cell, robot, subspace, state, exact, motion_label)
+
+    lines = dict(zip(first_use, SharedWork(lines_of, list(first_use.values())).results()))
+
+    def planned(p: _MotionPlan) -> MotionPath:
+        return _plan_motion(cell, robot, subspace, world, p, max_step, lines)
+
+    paths = dict(zip((p.index for p in unique), SharedWork(planned, unique).results()))
     motions: list[MotionPath] = []
+    for p in plans:
+        if p.reuses is None:
+            motions.append(paths[p.index])
+        else:
+            motions.append(replace(motions[p.reuses], label=p.label, start=p.start, end=p.end, held=p.held,
+                                   scenes=p.scenes, plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0},
+                                   reuses=p.reuses))
+    return motions
+
+
+@dataclass(frozen=True)
+class _MotionPlan:
+    """A motion before its path: its rest states, what it holds, its scenes, and the earlier
+    motion it repeats, if any."""
+
+    index: int
+    label: str
+    start: RestState
+    end: RestState
+    held: int | None
+    scenes: dict[str, Scene]
+    reuses: int | None
+
+
+def _motion_plans(tasks: list[BoxTask], states: list[RestState]) -> list[_MotionPlan]:
+    placed: list[int] = []
+    plans: list[_MotionPlan] = []
     seen: dict[tuple, int] = {}
-    lines = _Lines()  # by rest state: one motion's approach is the next one's retreat
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
         held = start.box if start.kind == "grasp" else None
         waiting = end.box if end.kind == "grasp" else None
@@ -130,70 +180,53 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
         # same path
         key = (start.kind, _slot(start, tasks), start.q.tobytes(), end.kind, _slot(end, tasks), end.q.tobytes(),
                tuple(tasks[b].slot for b in placed), held is not None, waiting is not None)
-        if key in seen:
-            motion = replace(motions[seen[key]], label=label, start=start, end=end, held=held, scenes=scenes,
-                             plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0}, reuses=seen[key])
-        else:
-            seen[key] = index
-            motion = _plan_motion(cell, robot, subspace, world, start, end, held, scenes, heights, max_step,
-                                  index, label, lines)
-        motions.append(motion)
+        plans.append(_MotionPlan(index, label, start, end, held, scenes, seen.get(key)))
+        seen.setdefault(key, index)
         if end.kind == "release":
             placed.append(end.box)
-    return motions
+    return plans
 
 
-@dataclass
-class _Lines:
-    """Vertical lines solved once per rest state: the spec's, and those continued up."""
-
-    exact: dict[bytes, VerticalLine] = field(default_factory=dict)
-    longer: dict[bytes, dict[float, VerticalLine | None]] = field(default_factory=dict)
+def _line_key(state: RestState) -> bytes:
+    return state.q.tobytes() + state.tool_pose.tobytes()
 
 
-def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, start: RestState,
-                 end: RestState, held: int | None, scenes: dict[str, Scene], heights: np.ndarray,
-                 max_step: float, index: int, label: str, lines: _Lines) -> MotionPath:
-    """The vertical lines at both ends and a planned transit between their tops."""
+def _longer_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state: RestState, exact: VerticalLine,
+                  label: str) -> dict[float, VerticalLine | None]:
+    """The line continued up by each of timing.line_extensions_m, None from where it is out of reach."""
+    found: dict[float, VerticalLine | None] = {}
+    base: VerticalLine | None = exact
+    done = 0.0
+    for extra in cell.timing.line_extensions:  # each from the one below: higher is further out
+        try:
+            base = None if base is None else extended_line(
+                robot, subspace, base, state.tool_pose, extra - done, cell.planner.line_point_spacing,
+                cell.ik, label, cell.path)
+        except UnreachableError:
+            base = None  # the arm cannot reach that high there
+        found[extra], done = base, extra
+    return found
 
-    def line(state: RestState, name: str) -> VerticalLine:
-        key = state.q.tobytes() + state.tool_pose.tobytes()
-        if key not in lines.exact:
-            lines.exact[key] = VerticalLine(heights, vertical_line(robot, subspace, state.q, state.tool_pose,
-                                                                   heights, cell.ik, f"{label} {name}", cell.path))
-        return lines.exact[key]
 
-    def longer(state: RestState, name: str) -> dict[float, VerticalLine | None]:
-        key = state.q.tobytes() + state.tool_pose.tobytes()
-        if key not in lines.longer:
-            found: dict[float, VerticalLine | None] = {}
-            base: VerticalLine | None = line(state, name)
-            done = 0.0
-            for extra in cell.timing.line_extensions:  # each from the one below: higher is further out
-                try:
-                    base = None if base is None else extended_line(
-                        robot, subspace, base, state.tool_pose, extra - done, cell.planner.line_point_spacing,
-                        cell.ik, label, cell.path)
-                except UnreachableError:
-                    base = None  # the arm cannot reach that high there
-                found[extra], done = base, extra
-            lines.longer[key] = found
-        return lines.longer[key]
-
-    retreat = line(start, "retreat") if start.kind != "home" else None
-    approach = line(end, "approach") if end.kind != "home" else None
-    longer_lines = {name: longer(state, name) for name, state in (("retreat", start), ("approach", end))
+def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: _MotionPlan,
+                 max_step: float, lines: dict[bytes, tuple[VerticalLine, dict[float, VerticalLine | None]]]
+                 ) -> MotionPath:
+    """The vertical lines at both ends (solved before) and a planned transit between their tops."""
+    start, end = plan.start, plan.end
+    retreat = lines[_line_key(start)][0] if start.kind != "home" else None
+    approach = lines[_line_key(end)][0] if end.kind != "home" else None
+    longer_lines = {name: lines[_line_key(state)][1] for name, state in (("retreat", start), ("approach", end))
                     if state.kind != "home"}
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
-    checker = world.path_checker(scenes["transit"])
+    checker = world.path_checker(plan.scenes["transit"])
     transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
-                                  max_step, cell.planner.seed + index, label,
+                                  max_step, cell.planner.seed + plan.index, plan.label,
                                   _lifted_vias(cell, robot, subspace, start, end, top_start, top_end),
                                   checker.states_free, checker.why_not)
     stats["checks"] = checker.calls
-    return MotionPath(label=label, start=start, end=end, held=held, retreat=retreat, transit=transit,
-                      approach=approach, scenes=scenes, plan_stats=stats, longer_lines=longer_lines)
+    return MotionPath(label=plan.label, start=start, end=end, held=plan.held, retreat=retreat, transit=transit,
+                      approach=approach, scenes=plan.scenes, plan_stats=stats, longer_lines=longer_lines)
 
 
 def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace, start: RestState, end: RestState,

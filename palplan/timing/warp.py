@@ -109,26 +109,35 @@ def path_rates(robot: RobotModel, law: MotionLaw, times: np.ndarray, box_at: np.
 def new_clock(robot: RobotModel, cell: Cell, rates: PathRates, duration: float, aim: np.ndarray) -> BSpline | None:
     """b(t), the squared rate of the quickest clock the linear programs find with every bound at
     `aim` (per instant) of its limit; None if a program fails (then the old clock stays)."""
-    settings = cell.timing
-    knots = _knots(duration, settings.clock_knot_spacing)
+    knots = _knots(duration, cell.timing.clock_knot_spacing)
     basis = _Basis.at(knots, rates.times)
-    lowest, highest = settings.clock_rate_range[0] ** 2, settings.clock_rate_range[1] ** 2
-    weights = np.gradient(rates.times)  # each instant's share of the time integral
     coefficients = np.ones(basis.count)  # b = 1: the B-splines sum to one
     active = None  # the bounds the last program needed: the same rows in the next
-    for _ in range(settings.clock_iterations):
-        b = basis.evaluate(coefficients, 0)
-        rows, right = _bounds(robot, cell, rates, basis, coefficients, aim)
-        trust = basis.matrix([basis.values[0], -basis.values[0]])
-        trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
-                                       -np.maximum(b / settings.clock_trust, lowest)])
-        gain = -basis.matrix([basis.values[0]]).T @ (weights * b**-1.5)  # d(time)/d(coefficients), halved
-        kept = rows @ coefficients >= _NEAR * right
-        solved = _solve(gain, rows, right, trust, trust_limits, kept if active is None else kept | active)
+    warm = None  # and its final basis, where the next one starts
+    for _ in range(cell.timing.clock_iterations):
+        gain, rows, right, trust, trust_limits, kept = _program(robot, cell, rates, basis, coefficients, aim)
+        solved = _solve(gain, rows, right, trust, trust_limits, kept if active is None else kept | active, warm)
         if solved is None:
             return None
-        coefficients, active = solved
+        coefficients, active, warm = solved
     return BSpline(knots, coefficients, 3)
+
+
+def _program(robot: RobotModel, cell: Cell, rates: PathRates, basis: _Basis, coefficients: np.ndarray,
+             aim: np.ndarray) -> tuple[np.ndarray, sparse.csr_matrix, np.ndarray, sparse.csr_matrix, np.ndarray,
+                                       np.ndarray]:
+    """The linear program linearised at `coefficients`: its gain, the bounds' rows and limits, the
+    trust region's rows and limits, and the bounds near their limits there (where it starts)."""
+    settings = cell.timing
+    lowest, highest = settings.clock_rate_range[0] ** 2, settings.clock_rate_range[1] ** 2
+    weights = np.gradient(rates.times)  # each instant's share of the time integral
+    b = basis.evaluate(coefficients, 0)
+    rows, right = _bounds(robot, cell, rates, basis, coefficients, aim)
+    trust = basis.matrix([basis.values[0], -basis.values[0]])
+    trust_limits = np.concatenate([np.minimum(b * settings.clock_trust, highest),
+                                   -np.maximum(b / settings.clock_trust, lowest)])
+    gain = -basis.matrix([basis.values[0]]).T @ (weights * b**-1.5)  # d(time)/d(coefficients), halved
+    return gain, rows, right, trust, trust_limits, rows @ coefficients >= _NEAR * right
 
 
 @dataclass(frozen=True)
@@ -167,28 +176,53 @@ class _Basis:
         return sparse.csr_matrix((data, columns, np.arange(0, len(data) + 1, 4)), shape=(len(data) // 4, self.count))
 
 
+@dataclass(frozen=True)
+class _Warm:
+    """A program's final basis: its columns' statuses, and its rows' by their index in the bounds'
+    rows (the trust rows by -1 - their index): the next program's rows are the same bounds,
+    re-linearised."""
+
+    columns: list
+    rows: dict[int, object]
+
+
 def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust: sparse.csr_matrix,
-           trust_limits: np.ndarray, kept: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+           trust_limits: np.ndarray, kept: np.ndarray, warm: _Warm | None = None
+           ) -> tuple[np.ndarray, np.ndarray, _Warm] | None:
     """The linear program min gain.c, rows c <= limits, trust c <= trust_limits, by constraint
     generation: most bounds are far from their limits, so it starts with the `kept` rows and,
     while the solution breaks any other, adds those near their limits there and goes on from the
     last basis (the same solution as with all of them, from programs a fraction of the size).
-    The solution and the rows it needed."""
+    With `warm`, it starts from the last program's basis (a fifth of the iterations or fewer).
+    The solution, the rows it needed, and its basis."""
     # the core class: output off before anything else, so HiGHS prints nothing at all (the
     # wrapper class highspy.Highs prints a banner when it is made)
     solver = highspy._Highs()
     solver.setOptionValue("output_flag", False)
     solver.setOptionValue("time_limit", _SOLVER_SECONDS)
+    # small programs (tens of columns) over many rows: presolve finds nothing to remove, and the
+    # dual simplex's Devex pricing is cheaper per iteration than its steepest edge (a third
+    # quicker in all, on the default cell's programs)
+    solver.setOptionValue("presolve", "off")
+    solver.setOptionValue("simplex_dual_edge_weight_strategy", 1)
     count = len(gain)
     solver.addVars(count, np.full(count, -highspy.kHighsInf), np.full(count, highspy.kHighsInf))
     solver.changeColsCost(count, np.arange(count, dtype=np.int32), gain)
+    order: list[int] = []  # each model row's index in `rows`, the trust rows' as -1 - their index
 
-    def add(matrix: sparse.csr_matrix, upper: np.ndarray) -> None:
+    def add(matrix: sparse.csr_matrix, upper: np.ndarray, indices) -> None:
         solver.addRows(matrix.shape[0], np.full(matrix.shape[0], -highspy.kHighsInf), upper, matrix.nnz,
                        matrix.indptr[:-1].astype(np.int32), matrix.indices.astype(np.int32), matrix.data)
+        order.extend(int(i) for i in indices)
 
-    add(trust, trust_limits)
-    add(rows[kept], limits[kept])
+    add(trust, trust_limits, -1 - np.arange(trust.shape[0]))
+    add(rows[kept], limits[kept], np.flatnonzero(kept))
+    if warm is not None:
+        basis = highspy.HighsBasis()
+        basis.col_status = warm.columns
+        basis.row_status = [warm.rows.get(i, highspy.HighsBasisStatus.kBasic) for i in order]  # new: slack basic
+        basis.valid = True
+        solver.setBasis(basis)
     for _ in range(_ROUNDS):
         solver.run()
         if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
@@ -196,9 +230,10 @@ def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust:
         solution = np.array(solver.getSolution().col_value)
         values = rows @ solution
         if not np.any((values > limits + 1e-9 * np.maximum(np.abs(limits), 1.0)) & ~kept):
-            return solution, kept
+            final = solver.getBasis()
+            return solution, kept, _Warm(list(final.col_status), dict(zip(order, final.row_status)))
         more = (values >= _NEAR * limits) & ~kept  # the broken ones and those near theirs at this solution
-        add(rows[more], limits[more])
+        add(rows[more], limits[more], np.flatnonzero(more))
         kept = kept | more
     return None
 
