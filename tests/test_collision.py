@@ -102,3 +102,16 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
     assert states_free(states, fine, coarse, reach) == every
     if every and not obstacles:
         assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
+
+
+def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
+    """A candidate transit that bulges into an obstacle collides over many neighbouring states:
+    the sparse screen finds it without the states before it being checked one by one."""
+    from palplan.collision.fast import _SCREEN, states_free
+
+    count = 1000
+    states = (np.arange(count + 1) * 0.01)[:, None]  # 0 .. 10
+    fine = _Distance(np.linspace(8.0, 9.0, 21), 0.3)  # the last fifth of the path collides
+    coarse = _Distance(fine.obstacles, 0.3 + 2 * 0.01)
+    assert not states_free(states, fine, coarse, 2)
+    assert fine.calls + coarse.calls <= count // _SCREEN + 1

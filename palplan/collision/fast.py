@@ -22,6 +22,7 @@ from palplan.robot.model import RobotModel
 
 _SLOT = "slot_{}"  # a placed box, by its slot on the pallet (every pallet fills the same slots)
 COARSE_STEPS = 2  # a state free with this many check steps more margin proves as many neighbours each side
+_SCREEN = 32  # states_free first checks every this many states: most candidate transits that collide stop there
 
 
 def _coal_shape(kind: str, size: np.ndarray) -> coal.CollisionGeometry:
@@ -168,6 +169,13 @@ def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reac
     their own, so roomy stretches cost about one check in 2 reach + 1."""
     count = len(states)
     proven = np.zeros(count, dtype=bool)
+    # a path that collides mostly does so over a stretch (a bulge into an obstacle): a sparse
+    # screen finds it in a fraction of the checks; the states it finds free need no other check
+    screen = np.arange(_SCREEN // 2, count, _SCREEN)
+    for k in screen:
+        if not fine.valid(states[k]):
+            return False
+    proven[screen] = True
     index = 0
     while index < count:
         if proven[index]:
