@@ -14,17 +14,24 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 _ENV = "PALPLAN_WORKERS"
+_YIELD_NICENESS = 10  # a child's work nobody waits for yet runs at this much lower a priority
 
 
 def forking() -> bool:
-    return "fork" in multiprocessing.get_all_start_methods() and os.environ.get(_ENV, "2") != "1"
+    """Whether work is shared: fork available, not switched off, and not already in a child of
+    multiprocessing's (a daemon process may not start one)."""
+    return ("fork" in multiprocessing.get_all_start_methods() and os.environ.get(_ENV, "2") != "1"
+            and not multiprocessing.current_process().daemon)
 
 
 class SharedWork:
     """fn(item) for every item, started at once in a forked child; results() joins in."""
 
-    def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> None:
+    def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any], yield_from: int | None = None) -> None:
+        """yield_from: from this item on, the child runs at a lower priority (work nobody waits
+        for yet, such as plots, gives the core to the parent's other work, such as the checks)."""
         self._fn, self._items = fn, list(items)
+        self._yield_from = len(self._items) if yield_from is None else yield_from
         self.child_seconds = 0.0
         self.finished_at: list[float] = []  # per item, once results() is in: when it was done (perf_counter)
         self._process = None
@@ -50,9 +57,13 @@ class SharedWork:
             self._next.value += 1
         return index if index < len(self._items) else None
 
-    def _work(self) -> dict[int, tuple[bool, Any, float]]:
+    def _work(self, child: bool = False) -> dict[int, tuple[bool, Any, float]]:
         done: dict[int, tuple[bool, Any, float]] = {}
+        yielded = False
         while (index := self._take()) is not None:
+            if child and index >= self._yield_from and not yielded:
+                os.nice(_YIELD_NICENESS)
+                yielded = True
             done[index] = self._run(index)
         return done
 
@@ -66,7 +77,7 @@ class SharedWork:
     def _child(self, send) -> None:
         began = time.perf_counter()
         try:
-            done = self._work()
+            done = self._work(child=True)
             send.send((done, time.perf_counter() - began))
         except BaseException:  # e.g. a result that cannot be pickled: the parent redoes the work
             send.send(({}, 0.0))

@@ -103,3 +103,39 @@ def test_each_item_says_when_it_was_done_on_one_clock(monkeypatch, workers):
     assert work.finished_at[0] >= began + 0.3
     if workers == "2":
         assert work.shared and min(work.finished_at[1:]) < work.finished_at[0]  # done alongside the slow one
+
+
+def test_the_child_yields_its_core_from_the_item_asked():
+    """Items from yield_from on run at a lower priority in the child (work nobody waits for
+    yet); the parent's priority never changes."""
+    parent = os.getpid()
+    base = os.nice(0)
+
+    def fn(i):
+        import time
+        time.sleep(0.02)
+        return os.getpid(), os.nice(0)
+
+    results = SharedWork(fn, range(12), yield_from=6).results()
+    assert all(nice == base for pid, nice in results if pid == parent)
+    assert os.nice(0) == base
+    child = [(i, nice) for i, (pid, nice) in enumerate(results) if pid != parent]
+    assert child, "the child took no item"
+    assert all(nice == base for i, nice in child if i < 6)
+    assert all(nice > base for i, nice in child if i >= 6)
+
+
+def test_work_inside_a_child_is_done_there_alone():
+    """A child (a daemon process) may not start one: work shared from inside it is done in it."""
+    outer = os.getpid()
+
+    def fn(i):
+        if os.getpid() == outer:
+            import time
+            time.sleep(0.1)  # the child takes items meanwhile
+        inner = SharedWork(lambda k: os.getpid(), range(4))
+        return inner.shared, set(inner.results())
+
+    in_child = [(shared, pids) for shared, pids in SharedWork(fn, range(6)).results() if outer not in pids]
+    assert in_child, "the child took no item"
+    assert all(not shared and len(pids) == 1 for shared, pids in in_child)

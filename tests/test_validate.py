@@ -182,3 +182,20 @@ def test_unreadable_inputs_exit_2(tmp_path, capsys):
 
 def test_csv_columns_are_the_contract():
     assert COLUMNS[0] == "t" and COLUMNS[-1] == "box" and len(COLUMNS) == 20
+
+
+@pytest.mark.parametrize("mutant", [None, "pushed_into_pallet"])
+def test_the_clearance_check_is_the_same_on_one_core_or_two(plan_csv, tmp_path, monkeypatch, mutant):
+    """The segments are measured by both cores: the same worst distance, at the same place, and
+    the same verdict as all in one process (for a clean plan and one pushed into the pallet)."""
+    header, data = plan_csv
+    if mutant is not None:
+        header, data = MUTATIONS[mutant][0](list(header), data.copy())
+    path = _write(tmp_path, header, data)
+    reports = {}
+    for workers in ("1", "2"):
+        monkeypatch.setenv("PALPLAN_WORKERS", workers)
+        reports[workers] = next(c for c in validate_file(str(path), str(DEFAULT_CELL)).checks
+                                if c.name == "clearance")
+    assert reports["1"] == reports["2"]
+    assert reports["2"].ok == (mutant is None)

@@ -16,6 +16,7 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CollisionWorld, Scene
 from palplan.geometry import rotation_angle
+from palplan.parallel import SharedWork
 from palplan.planning.subspace import displacement_bounds
 from palplan.robot.kinematics import tool_poses
 from palplan.robot.model import RobotModel
@@ -212,95 +213,121 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     where it is closer than margin + step/2 its neighbourhood is measured at a finer step.
     Where there is room, a first pass needs fewer states: one state free at margin +
     COARSE_REACH_M proves all states within COARSE_REACH_M of robot motion of it.
-    Allowed touches are excluded.
+    Allowed touches are excluded. The segments are shared with the other core.
     """
     margin = cell.motion.clearance_min
-    step = CLEARANCE_STEP_M
-    boolean_world = CollisionWorld(cell, robot, margin + step / 2.0)
-    coarse_world = CollisionWorld(cell, robot, margin + COARSE_REACH_M)
-    exact_world = CollisionWorld(cell, robot, 0.0)
-    radii = displacement_bounds(robot, boolean_world.link_prims, float(np.linalg.norm(cell.box.size) / 2.0)
-                                + float(cell.box.size[2] / 2.0), cell.robot.tool_frame, 0.0)
-    worst = (math.inf, "-")
-
-    def measure(checker: SceneChecker, t: float, q: np.ndarray) -> float:
-        nonlocal worst
-        body, other, distance = min(checker.clearances(q), key=lambda p: p[2])
-        if distance < worst[0]:
-            worst = (distance, f"t={t:.3f} s, {body} - {other}")
-        return distance
-
+    worlds = _ClearanceWorlds(CollisionWorld(cell, robot, margin + CLEARANCE_STEP_M / 2.0),
+                              CollisionWorld(cell, robot, margin + COARSE_REACH_M), CollisionWorld(cell, robot, 0.0),
+                              margin)
     seen: set[tuple] = set()
+    unique: list[tuple[Scene, int, int]] = []
     for seg in traj.segments:
         k0 = int(round(seg.start / traj.period))
         k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
         # the same samples among the same geometry (the next pallet's boxes stand where this
         # pallet's did) have the same distances: measured once
         key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
-        if key in seen:
-            continue
-        seen.add(key)
-        coarse = SceneChecker(coarse_world, seg.scene, tasks)
-        quick = SceneChecker(boolean_world, seg.scene, tasks)
-        exact = SceneChecker(exact_world, seg.scene, tasks)
-        # the states to check: samples, thinned or subdivided so that neighbours are <= step apart;
-        # `travel` is the bound on robot motion from the segment's first state
-        states: list[tuple[float, np.ndarray]] = [(traj.times[k0], traj.positions[k0])]
-        travel = [0.0]
-        moved, total = 0.0, 0.0
-        for k in range(k0 + 1, k1 + 1):
-            move = float(radii @ np.abs(traj.positions[k] - traj.positions[k - 1]))
-            if move > step:
-                parts = math.ceil(move / step)
-                for f in np.arange(1, parts + 1) / parts:
-                    states.append((traj.times[k - 1] + (traj.times[k] - traj.times[k - 1]) * f,
-                                   traj.positions[k - 1] + (traj.positions[k] - traj.positions[k - 1]) * f))
-                    travel.append(total + move * f)
-                moved = 0.0
-            elif moved + move > step or k == k1:
-                states.append((traj.times[k], traj.positions[k]))
-                travel.append(total + move)
-                moved = 0.0
-            else:
-                moved += move
-            total += move
-        # first pass: a state free at margin + COARSE_REACH_M proves every state within that much
-        # robot motion of it; only the rest are checked one by one
-        along = np.array(travel)
-        proven = np.zeros(len(states), dtype=bool)
-        index = 0
-        while index < len(states):
-            if proven[index]:
-                index += 1
-                continue
-            # the farthest state whose reach still covers this one
-            anchor = int(np.searchsorted(along, along[index] + COARSE_REACH_M, side="right")) - 1
-            t, q = states[anchor]
-            if coarse.valid(q):
-                proven |= np.abs(along - along[anchor]) <= COARSE_REACH_M
-                if anchor % 25 == 0:
-                    measure(exact, t, q)  # for the figure reported, not for the verdict
-                index += 1
-            else:
-                index = anchor + 1  # these are checked one by one below
-        for index, (t, q) in enumerate(states):
-            if proven[index]:
-                continue
-            if quick.valid(q):
-                if index % 25 == 0:
-                    measure(exact, t, q)
-                continue
-            if measure(exact, t, q) < margin + step / 2.0:
-                # prove (or refute) the margin between this state and its neighbours
-                for neighbour in (index - 1, index + 1):
-                    if 0 <= neighbour < len(states):
-                        t2, q2 = states[neighbour]
-                        for f in np.linspace(0.0, 1.0, 9)[1:-1]:
-                            measure(exact, t + (t2 - t) * f, q + (q2 - q) * f)
-    value = worst[0] if math.isfinite(worst[0]) else margin + step / 2.0
+        if key not in seen:
+            seen.add(key)
+            unique.append((seg.scene, k0, k1))
+    radii = displacement_bounds(robot, worlds.boolean.link_prims, float(np.linalg.norm(cell.box.size) / 2.0)
+                                + float(cell.box.size[2] / 2.0), cell.robot.tool_frame, 0.0)
+
+    def one(segment: tuple[Scene, int, int]) -> tuple[float, str]:
+        scene, k0, k1 = segment
+        return _segment_clearance(worlds, scene, tasks, traj.times[k0:k1 + 1], traj.positions[k0:k1 + 1], radii)
+
+    worst = (math.inf, "-")
+    for distance, where in SharedWork(one, unique).results():  # in segment order: the first of equals
+        if distance < worst[0]:
+            worst = (distance, where)
+    value = worst[0] if math.isfinite(worst[0]) else margin + CLEARANCE_STEP_M / 2.0
     return CheckResult("clearance", value >= margin - 1e-9, value, margin, "m", worst[1],
-                       f"checked states at most {step * 1000:.0f} mm of robot motion apart; "
+                       f"checked states at most {CLEARANCE_STEP_M * 1000:.0f} mm of robot motion apart; "
                        "allowed touches excluded")
+
+
+@dataclass(frozen=True)
+class _ClearanceWorlds:
+    boolean: CollisionWorld  # inflated by margin + step / 2
+    coarse: CollisionWorld  # by margin + COARSE_REACH_M
+    exact: CollisionWorld  # not inflated: distances
+    margin: float
+
+
+def _segment_clearance(worlds: _ClearanceWorlds, scene: Scene, tasks: list[BoxTask], times: np.ndarray,
+                       positions: np.ndarray, radii: np.ndarray) -> tuple[float, str]:
+    """The least distance measured over one segment's samples (and where), every state within
+    the margin proven or measured (clearance_check)."""
+    margin, step = worlds.margin, CLEARANCE_STEP_M
+    worst = (math.inf, "-")
+    coarse = SceneChecker(worlds.coarse, scene, tasks)
+    quick = SceneChecker(worlds.boolean, scene, tasks)
+    exact = SceneChecker(worlds.exact, scene, tasks)
+
+    def measure(t: float, q: np.ndarray) -> float:
+        nonlocal worst
+        body, other, distance = min(exact.clearances(q), key=lambda p: p[2])
+        if distance < worst[0]:
+            worst = (distance, f"t={t:.3f} s, {body} - {other}")
+        return distance
+
+    # the states to check: samples, thinned or subdivided so that neighbours are <= step apart;
+    # `travel` is the bound on robot motion from the segment's first state
+    states: list[tuple[float, np.ndarray]] = [(times[0], positions[0])]
+    travel = [0.0]
+    moved, total = 0.0, 0.0
+    last = len(times) - 1
+    for k in range(1, last + 1):
+        move = float(radii @ np.abs(positions[k] - positions[k - 1]))
+        if move > step:
+            parts = math.ceil(move / step)
+            for f in np.arange(1, parts + 1) / parts:
+                states.append((times[k - 1] + (times[k] - times[k - 1]) * f,
+                               positions[k - 1] + (positions[k] - positions[k - 1]) * f))
+                travel.append(total + move * f)
+            moved = 0.0
+        elif moved + move > step or k == last:
+            states.append((times[k], positions[k]))
+            travel.append(total + move)
+            moved = 0.0
+        else:
+            moved += move
+        total += move
+    # first pass: a state free at margin + COARSE_REACH_M proves every state within that much
+    # robot motion of it; only the rest are checked one by one
+    along = np.array(travel)
+    proven = np.zeros(len(states), dtype=bool)
+    index = 0
+    while index < len(states):
+        if proven[index]:
+            index += 1
+            continue
+        # the farthest state whose reach still covers this one
+        anchor = int(np.searchsorted(along, along[index] + COARSE_REACH_M, side="right")) - 1
+        t, q = states[anchor]
+        if coarse.valid(q):
+            proven |= np.abs(along - along[anchor]) <= COARSE_REACH_M
+            if anchor % 25 == 0:
+                measure(t, q)  # for the figure reported, not for the verdict
+            index += 1
+        else:
+            index = anchor + 1  # these are checked one by one below
+    for index, (t, q) in enumerate(states):
+        if proven[index]:
+            continue
+        if quick.valid(q):
+            if index % 25 == 0:
+                measure(t, q)
+            continue
+        if measure(t, q) < margin + step / 2.0:
+            # prove (or refute) the margin between this state and its neighbours
+            for neighbour in (index - 1, index + 1):
+                if 0 <= neighbour < len(states):
+                    t2, q2 = states[neighbour]
+                    for f in np.linspace(0.0, 1.0, 9)[1:-1]:
+                        measure(t + (t2 - t) * f, q + (q2 - q) * f)
+    return worst
 
 
 def _geometry_key(scene: Scene, tasks: list[BoxTask]) -> tuple:
