@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from palplan.cellfile.pattern import BoxTask
 from palplan.cellfile.schema import Cell
 from palplan.export.csv_file import csv_bytes
-from palplan.export.json_file import as_exported, json_bytes, trajectory_document
+from palplan.export.json_file import exported_with_texts, json_bytes, trajectory_document
 from palplan.export.mcap_file import mcap_bytes
 from palplan.parallel import SharedWork
 from palplan.pipeline import PlanResult, job_summary, plan
@@ -39,6 +39,7 @@ class _Job:
     tools read), and the job."""
 
     exported: Trajectory
+    texts: list[str]  # the samples' values as the CSV writes them (exported_with_texts)
     cell: Cell
     robot: RobotModel
     tasks: list[BoxTask]
@@ -48,7 +49,7 @@ class _Job:
 
     def file(self, name: str) -> bytes:
         if name == "trajectory.csv":
-            return csv_bytes(self.exported)
+            return csv_bytes(self.exported, self.texts)
         if name == "trajectory.json":
             return json_bytes(trajectory_document(self.exported, self.cell, self.robot, self.version, self.summary))
         if name == "trajectory.mcap":
@@ -63,7 +64,8 @@ class BackgroundFiles:
     the moment it is made; the parent joins in once it is done with its own work (result())."""
 
     def __init__(self, cell: Cell, robot: RobotModel, tasks: list[BoxTask], traj: Trajectory, version: str) -> None:
-        job = _Job(as_exported(traj), cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
+        exported, texts = exported_with_texts(traj)
+        job = _Job(exported, texts, cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
         self._names = TRAJECTORY_FILES + PLOT_NAMES
         # the plots last, and yielding the core: the export waits for the checks, not for them
         self._work = SharedWork(job.file, self._names, yield_from=len(TRAJECTORY_FILES))

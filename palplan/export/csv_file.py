@@ -12,11 +12,14 @@ COLUMNS = (["t"] + [f"q{i}" for i in range(1, 7)] + [f"qd{i}" for i in range(1, 
            + [f"qdd{i}" for i in range(1, 7)] + ["box"])
 
 
-def csv_bytes(traj: Trajectory) -> bytes:
-    # + 0.0 turns -0.0 into 0.0, the one value whose text would be "-0"
-    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations]) + 0.0
-    texts = list(map("{:.12g}".format, values.ravel().tolist()))
-    width = values.shape[1]
+def csv_bytes(traj: Trajectory, texts: list[str] | None = None) -> bytes:
+    """texts: the samples' values as formatted already (json_file.exported_with_texts), if so."""
+    width = 1 + 3 * traj.positions.shape[1]
+    if texts is None:
+        values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
+        texts = list(map("{:.12g}".format, values.ravel().tolist()))
+    # -0.0 written as 0
+    texts = ["0" if text == "-0" else text for text in texts]
     out = io.StringIO()
     out.write(",".join(COLUMNS) + "\n")
     for k, box in enumerate(traj.box.astype(int).tolist()):

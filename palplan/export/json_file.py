@@ -22,16 +22,19 @@ def _pose(pose: np.ndarray) -> dict:
             "quaternion_wxyz": [round(float(v), 12) for v in quaternion_wxyz(pose[:3, :3])]}
 
 
-def _rounded(array: np.ndarray) -> np.ndarray:
-    """Values as the files carry them (12 significant digits): through the very text written."""
-    texts = list(map("{:.12g}".format, np.asarray(array, dtype=float).ravel().tolist()))
-    return np.array(texts, dtype=float).reshape(np.shape(array))  # parsed by numpy, in C
-
-
 def as_exported(traj: Trajectory) -> Trajectory:
     """The trajectory with its samples rounded as the CSV and JSON files carry them."""
-    return replace(traj, times=_rounded(traj.times), positions=_rounded(traj.positions),
-                   velocities=_rounded(traj.velocities), accelerations=_rounded(traj.accelerations))
+    return exported_with_texts(traj)[0]
+
+
+def exported_with_texts(traj: Trajectory) -> tuple[Trajectory, list[str]]:
+    """as_exported, and the texts it went through (12 significant digits), row by row: t,
+    q1..q6, qd1..qd6, qdd1..qdd6, as the CSV writes them (formatting is most of its cost)."""
+    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
+    texts = list(map("{:.12g}".format, values.ravel().tolist()))
+    rounded = np.array(texts, dtype=float).reshape(values.shape)  # parsed by numpy, in C
+    return replace(traj, times=rounded[:, 0], positions=rounded[:, 1:7], velocities=rounded[:, 7:13],
+                   accelerations=rounded[:, 13:19]), texts
 
 
 def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version: str,
