@@ -45,28 +45,34 @@ def iterate_many(robot: RobotModel, targets: list[np.ndarray], seeds: list[np.nd
     runs = len(q)
     iterations = np.zeros(runs, dtype=int)
     converged = np.zeros(runs, dtype=bool)
-    best, best_at = np.full(runs, math.inf), np.zeros(runs, dtype=int)
+    # the runs still going, compacted only when one stops (most steps stop none)
     going = np.arange(runs)
-    for _ in range(settings.max_iterations):
+    q_now, goal_now = q.copy(), goal.copy()
+    best, best_at = np.full(runs, math.inf), np.zeros(runs, dtype=int)
+    poses, jacobians = np.empty((runs, 4, 4)), np.empty((runs, 6, 6))
+    for step in range(1, settings.max_iterations + 1):
         if len(going) == 0:
             break
-        iterations[going] += 1
-        poses, jacobians = np.empty((len(going), 4, 4)), np.empty((len(going), 6, 6))
-        for k, i in enumerate(going):
-            poses[k], jacobians[k] = tool_pose_and_jacobian(robot, q[i])
-        u, residual = control_steps(poses, goal[going], jacobians, settings.gain, settings.tolerance,
+        count = len(going)
+        for k in range(count):
+            poses[k], jacobians[k] = tool_pose_and_jacobian(robot, q_now[k])
+        u, residual = control_steps(poses[:count], goal_now, jacobians[:count], settings.gain, settings.tolerance,
                                     settings.damping)
         worst = np.max(np.abs(residual), axis=1)
         done = worst < settings.converged_residual
-        converged[going[done]] = True
-        gained = worst < 0.99 * best[going]
-        best[going[gained]] = worst[gained]
-        best_at[going[gained]] = iterations[going[gained]]
+        gained = worst < 0.99 * best
+        best = np.where(gained, worst, best)
+        best_at = np.where(gained, step, best_at)
         # no progress for a while: stuck at a joint limit or circling, not converging
-        stalled = ~gained & (iterations[going] - best_at[going] >= _STALL_ITERATIONS)
-        moving = ~(done | stalled)
-        going, u = going[moving], u[moving]
-        q[going] = np.minimum(np.maximum(q[going] + settings.step * u, lower), upper)  # np.clip, quicker
+        stops = done | (~gained & (step - best_at >= _STALL_ITERATIONS))
+        if stops.any():
+            stopped = going[stops]
+            q[stopped], iterations[stopped], converged[going[done]] = q_now[stops], step, True
+            moving = ~stops
+            going, q_now, goal_now, u = going[moving], q_now[moving], goal_now[moving], u[moving]
+            best, best_at = best[moving], best_at[moving]
+        q_now = np.minimum(np.maximum(q_now + settings.step * u, lower), upper)  # np.clip, quicker
+    q[going], iterations[going] = q_now, settings.max_iterations  # out of iterations
     results = []
     for i in range(runs):
         pose = tool_pose(robot, q[i])
