@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 from palplan.cellfile.pattern import BoxTask
 from palplan.cellfile.schema import Cell
@@ -38,14 +39,28 @@ class _Job:
     """What every file is made from: the samples as exported (so the files match what other
     tools read), and the job."""
 
-    exported: Trajectory
-    texts: list[str]  # the samples' values as the CSV writes them (exported_with_texts)
+    traj: Trajectory
     cell: Cell
     robot: RobotModel
     tasks: list[BoxTask]
     segments: list[tuple]
     summary: dict
     version: str
+
+    @cached_property
+    def _exported(self) -> tuple[Trajectory, list[str]]:
+        # made by whichever process needs it first, after the fork: not on the parent's way to
+        # the checks (0.8 s for 60 boxes)
+        return exported_with_texts(self.traj)
+
+    @property
+    def exported(self) -> Trajectory:
+        return self._exported[0]
+
+    @property
+    def texts(self) -> list[str]:
+        """The samples' values as the CSV writes them (exported_with_texts)."""
+        return self._exported[1]
 
     def file(self, name: str) -> bytes:
         if name == "trajectory.csv":
@@ -64,8 +79,7 @@ class BackgroundFiles:
     the moment it is made; the parent joins in once it is done with its own work (result())."""
 
     def __init__(self, cell: Cell, robot: RobotModel, tasks: list[BoxTask], traj: Trajectory, version: str) -> None:
-        exported, texts = exported_with_texts(traj)
-        job = _Job(exported, texts, cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
+        job = _Job(traj, cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
         self._names = TRAJECTORY_FILES + PLOT_NAMES
         # the plots last, and yielding the core: the export waits for the checks, not for them
         self._work = SharedWork(job.file, self._names, yield_from=len(TRAJECTORY_FILES))
