@@ -16,7 +16,7 @@ from palplan.collision.shapes import link_primitives
 from palplan.collision.world import resting_box_conflicts
 from palplan.errors import CellError, PlanningError
 from palplan.parallel import SharedWork
-from palplan.planning.motions import motion_paths, rest_states
+from palplan.planning.motions import motion_paths, rest_lines, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
 from palplan.robot.model import RobotModel, load_robot
 from palplan.timing.fit import TimedMotion
@@ -101,7 +101,8 @@ def plan(cell_path: str, pallets: int = 1,
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
     radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
-    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step)
+    lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
+    motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
     timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)

@@ -106,20 +106,22 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
             f"wrist's singularity on the way")
 
 
-def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
-                 states: list[RestState], world: FastWorld, max_step: float) -> list[MotionPath]:
-    """One path per pair of consecutive rest states: exact vertical lines at both ends, a planned
-    transit (a polyline of vias) between their tops. The lines (once per rest state), then the
-    transits, are shared with the other core; every result depends only on its own inputs."""
-    plans = _motion_plans(tasks, states)
-    unique = [p for p in plans if p.reuses is None]
+Lines = dict[bytes, tuple[VerticalLine, dict[float, VerticalLine | None]]]  # by rest state: the spec's, longer
+
+
+def rest_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
+               states: list[RestState]) -> Lines:
+    """The vertical line at every rest state a motion leaves or reaches (home has none), and the
+    line continued up by each of timing.line_extensions_m; once per rest state (one motion's
+    approach is the next one's retreat), shared with the other core."""
     # each rest state's lines, labelled by the first motion that uses them: the same error as
     # when solved motion by motion (a line failing first in motion order is raised first)
     first_use: dict[bytes, tuple[RestState, str, str]] = {}
-    for p in unique:
-        for state, name in ((p.start, "retreat"), (p.end, "approach")):
-            if state.kind != "home":
-                first_use.setdefault(_line_key(state), (state, f"{p.label} {name}", p.label))
+    for p in _motion_plans(tasks, states):
+        if p.reuses is None:
+            for state, name in ((p.start, "retreat"), (p.end, "approach")):
+                if state.kind != "home":
+                    first_use.setdefault(_line_key(state), (state, f"{p.label} {name}", p.label))
     heights = line_heights(cell.motion.approach_length, cell.motion.approach_length,
                            cell.planner.line_point_spacing)
 
@@ -129,7 +131,19 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
                                                     label, cell.path))
         return exact, _longer_lines(cell, robot, subspace, state, exact, motion_label)
 
-    lines = dict(zip(first_use, SharedWork(lines_of, list(first_use.values())).results()))
+    return dict(zip(first_use, SharedWork(lines_of, list(first_use.values())).results()))
+
+
+def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
+                 states: list[RestState], world: FastWorld, max_step: float,
+                 lines: Lines | None = None) -> list[MotionPath]:
+    """One path per pair of consecutive rest states: exact vertical lines at both ends (rest_lines,
+    solved here if not given), a planned transit (a polyline of vias) between their tops. The
+    transits are shared with the other core; every result depends only on its own inputs."""
+    plans = _motion_plans(tasks, states)
+    unique = [p for p in plans if p.reuses is None]
+    if lines is None:
+        lines = rest_lines(cell, robot, subspace, tasks, states)
 
     def planned(p: _MotionPlan) -> MotionPath:
         return _plan_motion(cell, robot, subspace, world, p, max_step, lines)
@@ -209,8 +223,7 @@ def _longer_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state:
 
 
 def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: _MotionPlan,
-                 max_step: float, lines: dict[bytes, tuple[VerticalLine, dict[float, VerticalLine | None]]]
-                 ) -> MotionPath:
+                 max_step: float, lines: Lines) -> MotionPath:
     """The vertical lines at both ends (solved before) and a planned transit between their tops."""
     start, end = plan.start, plan.end
     retreat = lines[_line_key(start)][0] if start.kind != "home" else None

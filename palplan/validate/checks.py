@@ -237,8 +237,12 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
         scene, k0, k1 = segment
         return _segment_clearance(worlds, scene, tasks, traj.times[k0:k1 + 1], traj.positions[k0:k1 + 1], radii)
 
+    # the longest first, so that neither core is left with a long one at the end
+    order = sorted(range(len(unique)), key=lambda i: unique[i][1] - unique[i][2])
+    measured = dict(zip(order, SharedWork(one, [unique[i] for i in order]).results()))
     worst = (math.inf, "-")
-    for distance, where in SharedWork(one, unique).results():  # in segment order: the first of equals
+    for i in range(len(unique)):  # in segment order: the first of equals
+        distance, where = measured[i]
         if distance < worst[0]:
             worst = (distance, where)
     value = worst[0] if math.isfinite(worst[0]) else margin + CLEARANCE_STEP_M / 2.0
