@@ -95,3 +95,41 @@ def test_slots_near_the_wrists_singularity_are_settled_in_the_sub_space(cell_cop
         assert min(angle, abs(np.pi - angle)) < 1e-6
     result = plan(str(cell_copy))
     assert all(c.ok for c in result.checks)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 9))
+def test_each_run_of_the_lockstep_is_on_its_own(robot, cell, seed, runs):
+    """A run's result does not depend on the runs beside it (which stop at other steps): the
+    same, to the bit, as run alone. solve_ik's memory of runs relies on it."""
+    from palplan.ik.solve import iterate_many
+
+    rng = np.random.default_rng(seed)
+    home = cell.robot.home
+    targets = [tool_pose(robot, home + rng.uniform(-0.6, 0.6, 6)) for _ in range(runs)]
+    seeds = [home + rng.uniform(-0.8, 0.8, 6) for _ in range(runs)]
+    together = iterate_many(robot, targets, seeds, cell.ik)
+    for target, start, result in zip(targets, seeds, together):
+        alone = iterate_many(robot, [target], [start], cell.ik)[0]
+        assert np.array_equal(alone.q, result.q) and alone.iterations == result.iterations
+        assert alone.converged == result.converged
+
+
+def test_solve_ik_remembers_its_runs_and_gives_the_same_answers(robot, cell):
+    """The pick solved again from another configuration: the posture seeds' runs are taken from
+    memory, the answers are those solved afresh."""
+    from palplan.ik.solve import solve_ik
+    from palplan.planning.motions import tool_targets
+
+    tasks = box_tasks(cell, 1)
+    targets = tool_targets(cell, tasks[0].pick_pose)
+    weights = 1.0 / robot.velocity_limit
+    known: dict = {}
+    first = solve_ik(robot, targets, cell.robot.home, cell.ik, weights, known=known)
+    remembered = len(known)
+    previous = first[0].q + 0.3
+    again = solve_ik(robot, targets, previous, cell.ik, weights, known=known)
+    afresh = solve_ik(robot, targets, previous, cell.ik, weights)
+    assert remembered > 0 and len(known) < 2 * remembered  # most runs were remembered
+    assert len(again) == len(afresh)
+    assert all(np.array_equal(a.q, b.q) for a, b in zip(again, afresh))
