@@ -14,7 +14,6 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 _ENV = "PALPLAN_WORKERS"
-_YIELD_NICENESS = 10  # a child's work nobody waits for yet runs at this much lower a priority
 
 
 def forking() -> bool:
@@ -27,11 +26,12 @@ def forking() -> bool:
 class SharedWork:
     """fn(item) for every item, started at once in a forked child; results() joins in."""
 
-    def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any], yield_from: int | None = None) -> None:
-        """yield_from: from this item on, the child runs at a lower priority (work nobody waits
-        for yet, such as plots, gives the core to the parent's other work, such as the checks)."""
+    def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any], hold_from: int | None = None) -> None:
+        """hold_from: the child starts the items from this one on only once the parent joins in
+        (results()): work nobody waits for yet, such as plots, leaves the core to the parent's
+        other work meanwhile, such as the checks."""
         self._fn, self._items = fn, list(items)
-        self._yield_from = len(self._items) if yield_from is None else yield_from
+        self._hold_from = len(self._items) if hold_from is None else hold_from
         self.child_seconds = 0.0
         self.finished_at: list[float] = []  # per item, once results() is in: when it was done (perf_counter)
         self._process = None
@@ -39,6 +39,7 @@ class SharedWork:
             return
         context = multiprocessing.get_context("fork")
         self._next = context.Value("i", 0)  # the next item to take, with its lock
+        self._joined = context.Event()  # set once the parent is in results()
         self._receive, send = context.Pipe(duplex=False)
         self._process = context.Process(target=self._child, args=(send,), daemon=True)
         self._process.start()
@@ -59,11 +60,9 @@ class SharedWork:
 
     def _work(self, child: bool = False) -> dict[int, tuple[bool, Any, float]]:
         done: dict[int, tuple[bool, Any, float]] = {}
-        yielded = False
         while (index := self._take()) is not None:
-            if child and index >= self._yield_from and not yielded:
-                os.nice(_YIELD_NICENESS)
-                yielded = True
+            if child and index >= self._hold_from:
+                self._joined.wait()
             done[index] = self._run(index)
         return done
 
@@ -92,6 +91,7 @@ class SharedWork:
                 out.append(self._fn(self._items[index]))
                 self.finished_at.append(time.perf_counter())
             return out
+        self._joined.set()
         done = self._work()
         try:
             theirs, seconds = self._receive.recv()

@@ -105,24 +105,25 @@ def test_each_item_says_when_it_was_done_on_one_clock(monkeypatch, workers):
         assert work.shared and min(work.finished_at[1:]) < work.finished_at[0]  # done alongside the slow one
 
 
-def test_the_child_yields_its_core_from_the_item_asked():
-    """Items from yield_from on run at a lower priority in the child (work nobody waits for
-    yet); the parent's priority never changes."""
-    parent = os.getpid()
-    base = os.nice(0)
+def test_the_child_holds_the_items_asked_until_the_parent_joins():
+    """Items from hold_from on are begun by the child only once the parent is in results() (work
+    nobody waits for yet leaves the core to the parent's own work); those before it are done
+    meanwhile."""
+    import time
 
     def fn(i):
-        import time
-        time.sleep(0.02)
-        return os.getpid(), os.nice(0)
+        began = time.perf_counter()
+        time.sleep(0.01)
+        return os.getpid(), began
 
-    results = SharedWork(fn, range(12), yield_from=6).results()
-    assert all(nice == base for pid, nice in results if pid == parent)
-    assert os.nice(0) == base
-    child = [(i, nice) for i, (pid, nice) in enumerate(results) if pid != parent]
-    assert child, "the child took no item"
-    assert all(nice == base for i, nice in child if i < 6)
-    assert all(nice > base for i, nice in child if i >= 6)
+    work = SharedWork(fn, range(8), hold_from=4)
+    time.sleep(0.5)  # the parent's own work
+    joined = time.perf_counter()
+    results = work.results()
+    child = [(i, began) for i, (pid, began) in enumerate(results) if pid != os.getpid()]
+    assert [i for i, _ in child if i < 4] == [0, 1, 2, 3]  # all done by the child meanwhile
+    assert all(began < joined for i, began in child if i < 4)
+    assert all(began >= joined for i, began in child if i >= 4)
 
 
 def test_work_inside_a_child_is_done_there_alone():

@@ -81,8 +81,8 @@ class BackgroundFiles:
     def __init__(self, cell: Cell, robot: RobotModel, tasks: list[BoxTask], traj: Trajectory, version: str) -> None:
         job = _Job(traj, cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
         self._names = TRAJECTORY_FILES + PLOT_NAMES
-        # the plots last, and yielding the core: the export waits for the checks, not for them
-        self._work = SharedWork(job.file, self._names, yield_from=len(TRAJECTORY_FILES))
+        # the plots last, begun once the checks are done: the export waits for the checks, not for them
+        self._work = SharedWork(job.file, self._names, hold_from=len(TRAJECTORY_FILES))
 
     @property
     def shared(self) -> bool:
