@@ -284,8 +284,12 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
     # every /tf message at once: constants and one turn per joint (see _tf_links)
     links = _tf_links(robot)
     tf_row = {k: row for row, k in enumerate(samples)}
-    rotations = [_tf_rotations(link, traj.positions[samples]) for link in links]
-    translations = [link.translation.tolist() for link in links]
+    rotations = [_tf_rotations(link, traj.positions[samples]).tolist() for link in links]
+    # the SDK copies what it is given: each link's constant translation built once
+    translations = [Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                    for p in (link.translation.tolist() for link in links)]
+    positions, velocities, accelerations = (x.tolist() for x in (traj.positions, traj.velocities,
+                                                                 traj.accelerations))
     for k in samples:
         t = float(traj.times[k])
         log_time = _ns(t)
@@ -306,14 +310,13 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
                                "velocity": float(robot.velocity_limit[j]),
                                "velocity_min": -float(robot.velocity_limit[j])}
                         for j, name in enumerate(robot.joint_names)}, log_time=log_time)
-        row = tf_row[k]
+        row, stamp = tf_row[k], _stamp(t)
         tf.log(FrameTransforms(transforms=[
-            FrameTransform(timestamp=_stamp(t), parent_frame_id=link.parent, child_frame_id=link.child,
-                           translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                           rotation=Quaternion(w=float(r[row, 0]), x=float(r[row, 1]), y=float(r[row, 2]),
-                                               z=float(r[row, 3])))
-            for link, p, r in zip(links, translations, rotations)]), log_time=log_time)
-        joints.log(JointStates(timestamp=_stamp(t), joints=[
-            JointState(name=name, position=float(traj.positions[k, j]), velocity=float(traj.velocities[k, j]),
-                       acceleration=float(traj.accelerations[k, j]))
-            for j, name in enumerate(robot.joint_names)]), log_time=log_time)
+            FrameTransform(timestamp=stamp, parent_frame_id=link.parent, child_frame_id=link.child,
+                           translation=translation, rotation=Quaternion(w=r[row][0], x=r[row][1], y=r[row][2],
+                                                                         z=r[row][3]))
+            for link, translation, r in zip(links, translations, rotations)]), log_time=log_time)
+        joints.log(JointStates(timestamp=stamp, joints=[
+            JointState(name=name, position=q, velocity=qd, acceleration=qdd)
+            for name, q, qd, qdd in zip(robot.joint_names, positions[k], velocities[k], accelerations[k])]),
+                   log_time=log_time)
