@@ -173,7 +173,7 @@ def test_layout_file_names_the_topics():
     assert "/joint_states" in paths and "/joint_limits" in paths
 
 
-def test_files_made_alongside_are_the_files_made_inline(plan_dir):
+def test_files_made_alongside_are_the_files_made_inline(plan_dir, monkeypatch):
     """The forked child and the parent share the files between them; the bytes are those made in
     one process, and the plan's own files."""
     import multiprocessing
@@ -184,6 +184,7 @@ def test_files_made_alongside_are_the_files_made_inline(plan_dir):
     from palplan.plot import PLOT_NAMES, plot_files
     from palplan.trajectory.load import load_trajectory_file
 
+    monkeypatch.delenv("PALPLAN_WORKERS", raising=False)  # both cores, whatever the suite runs with
     loaded = load_trajectory_file(str(plan_dir / "trajectory.json"))
     traj = loaded.trajectory
     shared = BackgroundFiles(loaded.cell, loaded.robot, loaded.tasks, traj, "test")
@@ -197,9 +198,10 @@ def test_files_made_alongside_are_the_files_made_inline(plan_dir):
     assert not multiprocessing.active_children()
 
 
-def test_a_failed_plan_leaves_no_file_process_behind(cell):
+def test_a_failed_plan_leaves_no_file_process_behind(cell, monkeypatch):
     import multiprocessing
 
+    monkeypatch.delenv("PALPLAN_WORKERS", raising=False)  # a child making files, to be stopped
     from palplan.errors import PlanningError
     from palplan.export.bundle import planned_files
     from palplan.pipeline import plan

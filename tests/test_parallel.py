@@ -11,6 +11,12 @@ from palplan.errors import CellError, PlanningError, UnreachableError
 from palplan.parallel import SharedWork
 
 
+@pytest.fixture(autouse=True)
+def _both_cores(monkeypatch):
+    """Work shared with a child, whatever PALPLAN_WORKERS the suite runs with (a test may set it)."""
+    monkeypatch.delenv("PALPLAN_WORKERS", raising=False)
+
+
 def test_results_come_back_in_item_order_from_both_processes():
     pids = SharedWork(lambda i: (i * i, os.getpid()), range(40)).results()
     assert [value for value, _ in pids] == [i * i for i in range(40)]
