@@ -213,7 +213,7 @@ def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust:
     def add(matrix: sparse.csr_matrix, upper: np.ndarray, indices) -> None:
         solver.addRows(matrix.shape[0], np.full(matrix.shape[0], -highspy.kHighsInf), upper, matrix.nnz,
                        matrix.indptr[:-1].astype(np.int32), matrix.indices.astype(np.int32), matrix.data)
-        order.extend(int(i) for i in indices)
+        order.extend(np.asarray(indices).tolist())
 
     add(trust, trust_limits, -1 - np.arange(trust.shape[0]))
     add(rows[kept], limits[kept], np.flatnonzero(kept))
