@@ -125,7 +125,8 @@ def print_job(name: str, figures: dict) -> None:
           f"(min {upto['min']:.2f}, max {upto['max']:.2f})")
     for stage, seconds in figures["stage_wall_s_median"].items():
         print(f"    {stage:18} {seconds:8.3f} s")
-    print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s")
+    print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s"
+          " (their times summed over both cores)")
     for who, c in figures["collision_checks"].items():
         print(f"  collision checks ({who:9}) {c['count']} (mean {c['mean_us']:.0f} us)")
     print(f"  peak memory (RSS)  {figures['peak_memory_mb']:.0f} MB; files {figures['output_mb']:.1f} MB")
