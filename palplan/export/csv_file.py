@@ -12,12 +12,18 @@ COLUMNS = (["t"] + [f"q{i}" for i in range(1, 7)] + [f"qd{i}" for i in range(1, 
            + [f"qdd{i}" for i in range(1, 7)] + ["box"])
 
 
+def sample_texts(traj: Trajectory) -> tuple[np.ndarray, list[str]]:
+    """The samples' values, row by row in the CSV's order (t, q1..q6, qd1..qd6, qdd1..qdd6), as an
+    (N, 19) array and as the texts the files carry (12 significant digits), flattened."""
+    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
+    return values, list(map("{:.12g}".format, values.ravel().tolist()))
+
+
 def csv_bytes(traj: Trajectory, texts: list[str] | None = None) -> bytes:
-    """texts: the samples' values as formatted already (json_file.exported_with_texts), if so."""
+    """texts: the samples' values as formatted already (sample_texts), if so."""
     width = 1 + 3 * traj.positions.shape[1]
     if texts is None:
-        values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
-        texts = list(map("{:.12g}".format, values.ravel().tolist()))
+        texts = sample_texts(traj)[1]
     # -0.0 written as 0
     texts = ["0" if text == "-0" else text for text in texts]
     out = io.StringIO()

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from palplan.cellfile.schema import Cell
+from palplan.export.csv_file import sample_texts
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 
@@ -30,8 +31,7 @@ def as_exported(traj: Trajectory) -> Trajectory:
 def exported_with_texts(traj: Trajectory) -> tuple[Trajectory, list[str]]:
     """as_exported, and the texts it went through (12 significant digits), row by row: t,
     q1..q6, qd1..qd6, qdd1..qdd6, as the CSV writes them (formatting is most of its cost)."""
-    values = np.column_stack([traj.times, traj.positions, traj.velocities, traj.accelerations])
-    texts = list(map("{:.12g}".format, values.ravel().tolist()))
+    values, texts = sample_texts(traj)
     rounded = np.array(texts, dtype=float).reshape(values.shape)  # parsed by numpy, in C
     return replace(traj, times=rounded[:, 0], positions=rounded[:, 1:7], velocities=rounded[:, 7:13],
                    accelerations=rounded[:, 13:19]), texts

@@ -147,7 +147,8 @@ def solve_ik(robot: RobotModel, targets: list[np.ndarray], previous: np.ndarray,
     runs = [(target, seed) for target in targets
             for seed in seed_configurations(robot, target, previous, lower, upper)]
     known = {} if known is None else known
-    keys = [t.tobytes() + s.tobytes() + lower.tobytes() + upper.tobytes() for t, s in runs]
+    limits = lower.tobytes() + upper.tobytes()
+    keys = [t.tobytes() + s.tobytes() + limits for t, s in runs]
     new = [i for i, key in enumerate(keys) if key not in known]
     fresh = iterate_many(robot, [runs[i][0] for i in new], [runs[i][1] for i in new], settings, lower,
                          upper) if new else []
