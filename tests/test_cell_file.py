@@ -26,6 +26,8 @@ def _edit(path, old, new):
     ("stacks_xy_m = [[0.0, -0.15], [0.0, 0.15]]", "stacks_xy_m = [[0.0, -0.25], [0.0, 0.15]]",
      "pallet.stacks_xy_m[0]"),
     ("line_extensions_m = [0.05, 0.10]", "line_extensions_m = [0.10, 0.05]", "timing.line_extensions_m"),
+    ("line_top_accelerations = [0.3, -0.3]", "line_top_accelerations = [0.3, 0.0]", "timing.line_top_accelerations"),
+    ("line_top_accelerations = [0.3, -0.3]", "line_top_accelerations = [1.5]", "timing.line_top_accelerations[0]"),
 ])
 def test_errors_name_file_field_and_reason(cell_copy, old, new, field):
     _edit(cell_copy, old, new)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
+from palplan.errors import RetimingError
 from palplan.timing.joins import JointBounds, State, join_vias, via_velocities
 from palplan.timing.line import LineBounds, line_law, line_shape, reachable_speed
 from palplan.timing.sampled import states_at
@@ -72,6 +73,42 @@ def test_line_law_keeps_its_bounds_and_ends_where_it_should(length, speed, acc, 
     assert np.max(np.abs(fd_velocity(h[:, None], H)[inner])) <= speed * (1 + 1e-6)
     assert np.max(np.abs(fd_acceleration(h[:, None], H)[inner])) <= acc * (1 + 1e-6)
     assert np.max(np.abs(fd_jerk(h[:, None], H)[3:-3])) <= jerk * (1 + 1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.08, 0.3), st.floats(0.3, 1.0), st.floats(-0.6, 0.6), st.booleans())
+def test_a_line_law_hands_its_top_acceleration_to_the_transit(length, fraction, pull, backwards):
+    """With an acceleration at the top, the law ends in (length, speed, acceleration), and the top
+    state the transit takes over is the joints' own, read from finite differences of the sampled
+    positions of a curved line (q'' = q_hh h'^2 + q_h h'': both terms count)."""
+    heights = np.linspace(0.0, length, 21)
+    points = (np.array([0.1, -0.9, 1.0, 0.0, 1.5, 0.2]) + np.outer(heights, [0.0, -1.0, 2.0, 0.0, -1.0, 0.3])
+              + np.outer(heights**2, [0.0, 3.0, -2.0, 0.0, -1.0, 0.0]))
+    shape = line_shape(heights, points)
+    speed, acc, jerk = 1.5, 5.0, 50.0
+    top = fraction * min(speed, 0.98 * reachable_speed(length, acc, jerk))
+    try:
+        law = line_law(shape, length, LineBounds(speed, acc, jerk), top, backwards, "test", pull * acc)
+    except RetimingError:
+        assume(False)  # that state is out of reach within the line (Ruckig says so)
+    h_end = law.trajectory.at_time(law.trajectory.duration)
+    assert abs(h_end[0][0] - length) < 1e-9 and abs(h_end[1][0] - top) < 1e-9
+    assert abs(h_end[2][0] - pull * acc) < 1e-9
+    q_top, qd_top, qdd_top = law.top_state()
+    step = 1e-3  # the top is the law's end (rising) or its start (run backwards)
+    at = np.array([law.duration - k * step for k in range(4)]) if not backwards else np.arange(4) * step
+    q = law.states(at)[0]
+    sign = 1.0 if not backwards else -1.0  # differences towards the line's foot
+    velocity = sign * (3.0 * q[0] - 4.0 * q[1] + q[2]) / (2.0 * step)
+    acceleration = (2.0 * q[0] - 5.0 * q[1] + 4.0 * q[2] - q[3]) / step**2
+    assert np.allclose(q[0], q_top, atol=1e-9)
+    assert np.allclose(velocity, qd_top, atol=2e-4)
+    assert np.allclose(acceleration, qdd_top, atol=2e-2)
+    # and within its bounds on the way
+    t = np.arange(int(np.ceil(law.duration / H)) + 1) * H
+    hd = np.array([law.trajectory.at_time(float(x))[1][0] for x in np.minimum(t, law.duration)])
+    hdd = np.array([law.trajectory.at_time(float(x))[2][0] for x in np.minimum(t, law.duration)])
+    assert np.all(hd >= -1e-9) and np.all(hd <= speed * (1 + 1e-9)) and np.all(np.abs(hdd) <= acc * (1 + 1e-9))
 
 
 BOUNDS = JointBounds(np.array([4.36, 4.36, 4.36, 11.3]), np.array([10.0, 10.0, 10.0, 20.0]),

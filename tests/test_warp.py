@@ -29,7 +29,8 @@ def held_motion(cell, robot):
     motion = motion_paths(cell, robot, subspace, tasks, states, world, 0.004)[1]
     assert motion.held == 0
     setup = setup_candidates(robot, cell, motion)
-    timed, law = fit_limits(robot, cell, subspace, motion, motion.transit, ("planned", (0.0, 0.0), 0.0), setup)
+    plain = ("planned", (0.0, 0.0), 0.0, (0.0, 0.0))
+    timed, law = fit_limits(robot, cell, subspace, motion, motion.transit, plain, setup)
     return timed, law, motion
 
 

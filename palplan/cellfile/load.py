@@ -98,6 +98,17 @@ def _fractions(reader: _Reader, field: str) -> tuple[float, ...]:
     return tuple(_check_number(reader, f"{field}[{i}]", v, True, None, 1.0) for i, v in enumerate(value))
 
 
+def _signed_fractions(reader: _Reader, field: str) -> tuple[float, ...]:
+    """A list (maybe empty) of non-zero numbers in [-1, 1]: zero is always tried."""
+    value = reader._lookup(field)
+    if not isinstance(value, list):
+        raise reader.fail(field, f"must be a list of numbers in [-1, 1], got {value!r}")
+    numbers = tuple(_check_number(reader, f"{field}[{i}]", v, False, -1.0, 1.0) for i, v in enumerate(value))
+    if any(n == 0.0 for n in numbers):
+        raise reader.fail(field, "must not list 0 (a line's top without acceleration is always tried)")
+    return numbers
+
+
 def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
     value = reader._lookup(field)
     if not isinstance(value, list):
@@ -169,6 +180,7 @@ def load_cell(path: str | Path) -> Cell:
                             via_fractions=_fractions(reader, "timing.via_fractions"),
                             line_extensions=_increasing_positive(reader, "timing.line_extensions_m"),
                             extended_top_fractions=_fractions(reader, "timing.extended_top_fractions"),
+                            line_top_accelerations=_signed_fractions(reader, "timing.line_top_accelerations"),
                             clock_aim=reader.number("timing.clock_aim", positive=True, max_value=1.0),
                             clock_knot_spacing=reader.number("timing.clock_knot_spacing_s", positive=True),
                             clock_rate_range=_rate_range(reader, "timing.clock_rate_range"),

@@ -23,8 +23,9 @@ from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 _MARGIN = 0.98  # aim a little under a limit when stretching a piece
 
 # A candidate law: its transit ("planned" through the vias, "direct" from line top to line top),
-# the speed fractions at the retreat's and the approach's tops, and the via speed fraction.
-Candidate = tuple[str, tuple[float, float], float]
+# the speed fractions at the retreat's and the approach's tops, the via speed fraction, and the
+# acceleration fractions at the two tops (of the line's bound; + brakes the line's motion there).
+Candidate = tuple[str, tuple[float, float], float, tuple[float, float]]
 
 
 @dataclass(frozen=True)
@@ -150,16 +151,16 @@ def _initial_bounds(setup: CandidateSetup, vias: np.ndarray) -> _Pieces:
 def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: Candidate,
            setup: CandidateSetup, bounds: _Pieces) -> tuple[dict[str, LineLaw], JoinedTransit]:
     """The lines' and the transit's laws under the pieces' bounds."""
-    _, top_fraction, via_fraction = candidate
+    _, top_fraction, via_fraction, top_acceleration = candidate
     lines: dict[str, LineLaw] = {}
     for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
         if line is None:
             continue
         line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
         piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
-        fraction = top_fraction[1] if name == "approach" else top_fraction[0]
-        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, fraction, name == "approach",
-                            f"{motion.label} {name}")
+        end = 1 if name == "approach" else 0
+        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction[end],
+                            top_acceleration[end], name == "approach", f"{motion.label} {name}")
     start = _top_state(subspace, lines.get("retreat"), motion.start.q)
     end = _top_state(subspace, lines.get("approach"), motion.end.q)
     velocities = via_velocities(vias, setup.joint, via_fraction)
@@ -174,14 +175,18 @@ def first_law(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, can
 
 
 def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
-          reversed_: bool, label: str) -> LineLaw:
-    """The line's law; its top speed within reach, and within what the transit piece it joins allows."""
+          acceleration: float, reversed_: bool, label: str) -> LineLaw:
+    """The line's law; its top speed within reach, and within what the transit piece it joins
+    allows; its top acceleration `acceleration` of its bound, braking the line's motion (the rise's,
+    or run backwards the descent's) where positive."""
     slope = np.abs(shape.top[1])[list(FREE_JOINTS)] + 1e-12
     bend = np.abs(shape.top[2])[list(FREE_JOINTS)] + 1e-12
     # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
     cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
     speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))
-    return line_law(shape, line.length, bounds, fraction * speed, reversed_, label)
+    # in the law's own (rising) time, braking the descent of an approach is a rising acceleration
+    top_acceleration = (1.0 if reversed_ else -1.0) * acceleration * bounds.acceleration
+    return line_law(shape, line.length, bounds, fraction * speed, reversed_, label, top_acceleration)
 
 
 def _top_state(subspace: LevelSubspace, line: LineLaw | None, rest: np.ndarray) -> State:

@@ -33,13 +33,15 @@ class LineBounds:
 
 @dataclass(frozen=True)
 class LineLaw:
-    """h(t) from rest at the line's foot to (length, top_speed, 0); reversed for an approach."""
+    """h(t) from rest at the line's foot to (length, top_speed, top_acceleration); reversed for an
+    approach (h'' keeps its sign when time runs backwards)."""
 
     shape: LineShape  # q(h), h in [0, length]
     trajectory: Trajectory
     length: float
     top_speed: float
     reversed: bool
+    top_acceleration: float = 0.0  # h'' at the top (forward time)
 
     @property
     def duration(self) -> float:
@@ -59,7 +61,7 @@ class LineLaw:
         """q, q', q'' where the line meets the transit (its top)."""
         q, q_h, q_hh = self.shape.top
         sign = -1.0 if self.reversed else 1.0
-        return q.copy(), sign * q_h * self.top_speed, q_hh * self.top_speed**2
+        return q.copy(), sign * q_h * self.top_speed, q_hh * self.top_speed**2 + q_h * self.top_acceleration
 
 
 @dataclass(frozen=True)
@@ -93,11 +95,12 @@ def reachable_speed(length: float, acceleration: float, jerk: float) -> float:
 
 
 def line_law(shape: LineShape, length: float, bounds: LineBounds, top: float, reversed_: bool,
-             label: str) -> LineLaw:
-    """Time-optimal h(t) from rest to the top at speed `top` (within reach: see reachable_speed)."""
+             label: str, top_acceleration: float = 0.0) -> LineLaw:
+    """Time-optimal h(t) from rest to the top at speed `top` (within reach: see reachable_speed)
+    and acceleration `top_acceleration`."""
     otg, inp, trajectory = Ruckig(1), InputParameter(1), Trajectory(1)
     inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [top], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [length], [top], [top_acceleration]
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [bounds.speed], [bounds.acceleration], [bounds.jerk]
     inp.min_velocity = [0.0]  # straight up, never back
     inp.synchronization = Synchronization.Time
@@ -107,7 +110,8 @@ def line_law(shape: LineShape, length: float, bounds: LineBounds, top: float, re
         raise RetimingError(f"{label}: no time law for the vertical line ({exc})") from None
     if result != Result.Working:
         raise RetimingError(f"{label}: no time law for the vertical line (Ruckig: {result})")
-    return LineLaw(shape=shape, trajectory=trajectory, length=length, top_speed=top, reversed=reversed_)
+    return LineLaw(shape=shape, trajectory=trajectory, length=length, top_speed=top, reversed=reversed_,
+                   top_acceleration=top_acceleration)
 
 
 def line_bounds(shape: LineShape, length: float, velocity: np.ndarray, acceleration: np.ndarray,

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,7 +23,15 @@ from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import TimedMotion, first_law, fit_limits, setup_candidates
+from palplan.timing.fit import (
+    Candidate,
+    CandidateSetup,
+    MotionLaw,
+    TimedMotion,
+    first_law,
+    fit_limits,
+    setup_candidates,
+)
 from palplan.timing.joins import JoinedTransit
 from palplan.timing.sampled import states_at
 from palplan.timing.warp import warped
@@ -38,55 +47,101 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     the planner has checked, and it needs no check of its own. Every other candidate (each
     line's top speed, via speed; through the planned vias, or straight from line top to line top,
     where the line tops' speeds bend the path away from the straight segment, also with the lines
-    continued up) is kept when it is quicker and its transit is collision-free.
+    continued up) is kept when it is quicker and its transit is collision-free. Around the one
+    kept, each line's top acceleration is tried too.
     """
-    acceleration = robot.acceleration_limit[list(FREE_JOINTS)]
+    search = _Search(robot, cell, subspace, transit_free, max_step)
     planned = motion.transit
     setup = setup_candidates(robot, cell, motion)
-    best, best_law = fit_limits(robot, cell, subspace, motion, planned, ("planned", (0.0, 0.0), 0.0), setup)
-    deviation = _polyline_deviation(best_law.transit, planned)
+    still = (0.0, 0.0)
+    plain: Option = (motion, setup, "planned", planned, still, 0.0, still)
+    timed, law = fit_limits(robot, cell, subspace, motion, planned, _candidate(plain), setup)
+    deviation = _polyline_deviation(law.transit, planned)
     if deviation > 1e-6:
         raise RetimingError(f"{motion.label}: the transit stopping at every via leaves the planned "
                             f"polyline by {deviation:.2e} rad")
     # each line's top speed chosen on its own: a slow approach often pays after a quick retreat
     tops = [(up, down) for up in cell.timing.line_top_fractions for down in cell.timing.line_top_fractions]
-    options = [(motion, setup, "planned", planned, top, via) for top in tops for via in cell.timing.via_fractions]
+    options = [(motion, setup, "planned", planned, top, via, still)
+               for top in tops for via in cell.timing.via_fractions]
     if len(planned) > 2:
-        options += [(motion, setup, "direct", planned[[0, -1]], top, 0.0) for top in tops]
+        options += [(motion, setup, "direct", planned[[0, -1]], top, 0.0, still) for top in tops]
     fractions, quick = cell.timing.line_top_fractions, cell.timing.extended_top_fractions
     for longer, (up, down) in _extended(robot, cell, subspace, motion, transit_free, max_step):
         longer_setup = setup_candidates(robot, cell, longer)
         ends = np.array([_line_top(subspace, longer.retreat, longer.start.q),
                          _line_top(subspace, longer.approach, longer.end.q)])
         name = f"direct, lines +{up:.2f}/+{down:.2f} m"
-        options += [(longer, longer_setup, name, ends, (a, b), 0.0)
+        options += [(longer, longer_setup, name, ends, (a, b), 0.0, still)
                     for a in (quick if up else fractions) for b in (quick if down else fractions)]
-    # quickest first by the duration before any slowing (a lower bound): once that is no quicker
-    # than the best law found, no later candidate can be
-    ranked = []
-    for order, (path, path_setup, name, vias, top, via) in enumerate(options):
-        try:
-            first = first_law(subspace, path, vias, (name, top, via), path_setup)
-            ranked.append((first.duration, order, path, path_setup, name, vias, top, via, first))
-        except RetimingError:
-            continue  # this candidate cannot be timed; the plain law can
-    ranked.sort(key=lambda option: option[:2])
-    for bound, _, path, path_setup, name, vias, top, via, first in ranked:
-        if bound >= best.duration:
-            break
-        try:
-            fitted = fit_limits(robot, cell, subspace, path, vias, (name, top, via), path_setup,
-                                give_up_after=best.duration, first=first)
-        except RetimingError:
-            continue
-        if fitted is None:
-            continue
-        timed, law = fitted
-        if timed.duration < best.duration and transit_free(
-                _dense_transit(subspace, timed, cell.motion.sample_period, max_step, acceleration)):
-            best, best_law = timed, law
+    kept = search.quickest(options, _Kept(timed, law, plain))
+    # then, around the law kept, each line's top acceleration: a line that brakes its motion
+    # before the top (or still speeds it there) hands the transit a state it turns from sooner
+    path, path_setup, name, vias, top, via, _ = kept.option
+    pulls = (0.0,) + cell.timing.line_top_accelerations
+    ups = pulls if path.retreat is not None and top[0] > 0.0 else (0.0,)
+    downs = pulls if path.approach is not None and top[1] > 0.0 else (0.0,)
+    kept = search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b],
+                           kept)
     # the same path, quicker where the law has slack
-    return warped(robot, cell, motion, best_law, best)
+    return warped(robot, cell, motion, kept.law, kept.timed)
+
+
+# A candidate with what it is timed on: its path (the motion, or the motion with longer lines),
+# that path's setup, the transit's name, its vias, the tops' speed fractions, the via speed
+# fraction, the tops' acceleration fractions.
+Option = tuple[MotionPath, CandidateSetup, str, np.ndarray, tuple[float, float], float, tuple[float, float]]
+
+
+def _candidate(option: Option) -> Candidate:
+    _, _, name, _, top, via, pull = option
+    return (name, top, via, pull)
+
+
+class _Kept(NamedTuple):
+    timed: TimedMotion
+    law: MotionLaw
+    option: Option
+
+
+@dataclass(frozen=True)
+class _Search:
+    robot: RobotModel
+    cell: Cell
+    subspace: LevelSubspace
+    transit_free: Callable[[np.ndarray], bool]
+    max_step: float
+
+    def quickest(self, options: list[Option], kept: _Kept) -> _Kept:
+        """The quickest of `options`, fitted within every limit and collision-free, if quicker
+        than `kept`; else `kept`. Quickest first by the duration before any slowing (a lower
+        bound): once that is no quicker than the best law found, no later candidate can be."""
+        ranked = []
+        for order, option in enumerate(options):
+            path, path_setup, _, vias, *_ = option
+            try:
+                first = first_law(self.subspace, path, vias, _candidate(option), path_setup)
+                ranked.append((first.duration, order, option, first))
+            except RetimingError:
+                continue  # this candidate cannot be timed; the plain law can
+        ranked.sort(key=lambda entry: entry[:2])
+        acceleration = self.robot.acceleration_limit[list(FREE_JOINTS)]
+        for bound, _, option, first in ranked:
+            if bound >= kept.timed.duration:
+                break
+            path, path_setup, _, vias, *_ = option
+            try:
+                fitted = fit_limits(self.robot, self.cell, self.subspace, path, vias, _candidate(option), path_setup,
+                                    give_up_after=kept.timed.duration, first=first)
+            except RetimingError:
+                continue
+            if fitted is None:
+                continue
+            timed, law = fitted
+            if timed.duration < kept.timed.duration and self.transit_free(
+                    _dense_transit(self.subspace, timed, self.cell.motion.sample_period, self.max_step, acceleration)):
+                kept = _Kept(timed, law, option)
+        return kept
 
 
 def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarray) -> np.ndarray:
