@@ -37,7 +37,7 @@ from scipy.interpolate import BSpline, CubicSpline
 from palplan.cellfile.schema import Cell
 from palplan.robot.kinematics import tool_rates
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import MotionLaw, TimedMotion, motion_ratios
+from palplan.timing.fit import ARRIVAL_SAMPLES, MotionLaw, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 
 _STEP = 1e-3  # s: central differences of the law's and the tool's accelerations (their jerks)
@@ -67,8 +67,11 @@ def warped(robot: RobotModel, cell: Cell, motion: MotionPath, law: MotionLaw, ti
     (the box counts from the arrival sample on: see fit.motion_ratios)."""
     settings, h = cell.timing, cell.motion.sample_period
     instants = np.append(np.arange(0.0, law.duration, h), law.duration)  # a coarser grid misses peaks
+    # ending in a grasp, the box counts over the last samples and the differences reaching them
+    # (fit.motion_ratios): at the clock's highest rate, that many new samples span this much old time
+    tail = (ARRIVAL_SAMPLES + 3) * h * settings.clock_rate_range[1]
     box_at = np.ones(len(instants), dtype=bool) if motion.held is not None else (
-        instants >= law.duration - settings.clock_knot_spacing if motion.end.kind == "grasp" else None)
+        instants >= law.duration - tail if motion.end.kind == "grasp" else None)
     rates = path_rates(robot, law, instants, box_at)
     aim = np.full(len(rates.times), settings.clock_aim)
     for _ in range(settings.clock_attempts):
