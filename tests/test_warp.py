@@ -13,7 +13,7 @@ from palplan.collision.fast import FastWorld
 from palplan.planning.motions import motion_paths, rest_states
 from palplan.planning.subspace import level_subspace
 from palplan.robot.kinematics import tool_positions
-from palplan.timing.fit import fit_limits, peak_ratios, setup_candidates
+from palplan.timing.fit import _tip_levers, fit_limits, peak_ratios, setup_candidates
 from palplan.timing.warp import _Basis, _knots, _program, _resampled, _solve, new_clock, path_rates, warped
 from palplan.validate.derivatives import fd_acceleration, fd_velocity
 
@@ -32,6 +32,29 @@ def held_motion(cell, robot):
     plain = ("planned", (0.0, 0.0), 0.0, (0.0, 0.0))
     timed, law = fit_limits(robot, cell, subspace, motion, motion.transit, plain, setup)
     return timed, law, motion
+
+
+def test_a_held_transit_starts_within_the_box_limits_through_each_joints_lever(cell, robot, held_motion):
+    """The transit's starting bounds of a held motion: each free joint moving alone at its bound
+    moves the tool tip at no more than the box's limits. The levers, independently: central
+    differences of the tool tip along each free joint of the sub-space, at both line tops."""
+    _, _, motion = held_motion
+    subspace = level_subspace(cell, robot)
+    levers = _tip_levers(robot, motion)
+    measured = np.zeros(4)
+    for line in (motion.retreat, motion.approach):
+        x = subspace.reduced(line.points[-1])
+        for i in range(4):
+            step = np.zeros(4)
+            step[i] = 1e-6
+            tips = tool_positions(robot, subspace.full_many(np.array([x - step, x + step])))
+            measured[i] = max(measured[i], float(np.linalg.norm(tips[1] - tips[0])) / 2e-6)
+    assert np.allclose(levers, np.maximum(measured, 1e-9), rtol=1e-6, atol=1e-8)
+    joint = setup_candidates(robot, cell, motion).joint
+    scale = cell.timing.limit_scale
+    assert np.all(joint.acceleration * levers <= cell.motion.box_acceleration_max * scale * (1 + 1e-12))
+    assert np.all(joint.jerk * levers <= cell.motion.box_jerk_max * scale * (1 + 1e-12))
+    assert np.all(joint.acceleration <= robot.acceleration_limit[[0, 1, 2, 5]] * scale)
 
 
 def test_a_rate_of_one_gives_back_the_same_samples(cell, held_motion):

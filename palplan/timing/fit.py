@@ -13,7 +13,7 @@ import numpy as np
 from palplan.cellfile.schema import Cell
 from palplan.errors import RetimingError
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
-from palplan.robot.kinematics import tool_positions
+from palplan.robot.kinematics import tool_jacobian, tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.joins import JoinedTransit, JointBounds, State, join_vias, via_velocities
 from palplan.timing.line import LineBounds, LineLaw, LineShape, line_bounds, line_law, line_shape, reachable_speed
@@ -105,6 +105,13 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
                         robot.jerk_limit[free] * scale)
     box_acc = cell.motion.box_acceleration_max * scale if holding else None
     box_jerk = cell.motion.box_jerk_max * scale if holding else None
+    if box_acc is not None and box_jerk is not None:
+        # the transit starts from the box's limits too: each joint bounded where, moving alone, it
+        # would give the tool tip the box's acceleration or jerk; the fit then measures the box
+        # itself (from the joints' limits alone, most held candidates slowed past the best law)
+        lever = _tip_levers(robot, motion)
+        joint = JointBounds(joint.velocity, np.minimum(joint.acceleration, box_acc / lever),
+                            np.minimum(joint.jerk, box_jerk / lever))
     shapes, lines = {}, {}
     for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
         if line is not None:
@@ -112,6 +119,17 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
             lines[name] = line_bounds(shapes[name], line.length, robot.velocity_limit * scale,
                                       robot.acceleration_limit * scale, robot.jerk_limit * scale, box_acc, box_jerk)
     return CandidateSetup(shapes, lines, joint)
+
+
+def _tip_levers(robot: RobotModel, motion: MotionPath) -> np.ndarray:
+    """Per free joint (A1, A2, A3, A6), the tool tip's speed per unit joint speed in the level
+    sub-space (A5 follows -(A2 + A3)): the larger at the two line tops (m/rad)."""
+    levers = np.full(len(FREE_JOINTS), 1e-9)
+    for line, rest in ((motion.retreat, motion.start.q), (motion.approach, motion.end.q)):
+        linear = tool_jacobian(robot, line.points[-1] if line is not None else rest)[:3]
+        reduced = linear[:, list(FREE_JOINTS)] - np.outer(linear[:, 4], [0.0, 1.0, 1.0, 0.0])
+        levers = np.maximum(levers, np.linalg.norm(reduced, axis=0))
+    return levers
 
 
 def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray,
