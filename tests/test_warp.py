@@ -50,7 +50,7 @@ def test_a_held_transit_starts_within_the_box_limits_through_each_joints_lever(c
             tips = tool_positions(robot, subspace.full_many(np.array([x - step, x + step])))
             measured[i] = max(measured[i], float(np.linalg.norm(tips[1] - tips[0])) / 2e-6)
     assert np.allclose(levers, np.maximum(measured, 1e-9), rtol=1e-6, atol=1e-8)
-    joint = setup_candidates(robot, cell, motion).joint
+    joint = setup_candidates(robot, cell, motion).transit
     scale = cell.timing.limit_scale
     assert np.all(joint.acceleration * levers <= cell.motion.box_acceleration_max * scale * (1 + 1e-12))
     assert np.all(joint.jerk * levers <= cell.motion.box_jerk_max * scale * (1 + 1e-12))

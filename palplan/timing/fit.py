@@ -94,7 +94,8 @@ class CandidateSetup:
 
     shapes: dict[str, LineShape]
     lines: dict[str, LineBounds]
-    joint: JointBounds
+    joint: JointBounds  # the free joints' limits (scaled): what a line's top may hand the transit
+    transit: JointBounds  # the transit pieces' starting bounds: the joints', and a held box's
 
 
 def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> CandidateSetup:
@@ -105,20 +106,21 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
                         robot.jerk_limit[free] * scale)
     box_acc = cell.motion.box_acceleration_max * scale if holding else None
     box_jerk = cell.motion.box_jerk_max * scale if holding else None
+    transit = joint
     if box_acc is not None and box_jerk is not None:
         # the transit starts from the box's limits too: each joint bounded where, moving alone, it
         # would give the tool tip the box's acceleration or jerk; the fit then measures the box
         # itself (from the joints' limits alone, most held candidates slowed past the best law)
         lever = _tip_levers(robot, motion)
-        joint = JointBounds(joint.velocity, np.minimum(joint.acceleration, box_acc / lever),
-                            np.minimum(joint.jerk, box_jerk / lever))
+        transit = JointBounds(joint.velocity, np.minimum(joint.acceleration, box_acc / lever),
+                              np.minimum(joint.jerk, box_jerk / lever))
     shapes, lines = {}, {}
     for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
         if line is not None:
             shapes[name] = line_shape(line.heights, line.points)
             lines[name] = line_bounds(shapes[name], line.length, robot.velocity_limit * scale,
                                       robot.acceleration_limit * scale, robot.jerk_limit * scale, box_acc, box_jerk)
-    return CandidateSetup(shapes, lines, joint)
+    return CandidateSetup(shapes, lines, joint, transit)
 
 
 def _tip_levers(robot: RobotModel, motion: MotionPath) -> np.ndarray:
@@ -163,7 +165,7 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
 
 
 def _initial_bounds(setup: CandidateSetup, vias: np.ndarray) -> _Pieces:
-    return _Pieces(setup.lines.get("retreat"), [setup.joint] * (len(vias) - 1), setup.lines.get("approach"))
+    return _Pieces(setup.lines.get("retreat"), [setup.transit] * (len(vias) - 1), setup.lines.get("approach"))
 
 
 def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candidate: Candidate,
@@ -175,13 +177,12 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
         if line is None:
             continue
         line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
-        piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
         end = 1 if name == "approach" else 0
-        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction[end],
+        lines[name] = _line(setup.shapes[name], line, line_bounds_now, setup.joint, top_fraction[end],
                             top_acceleration[end], name == "approach", f"{motion.label} {name}")
     start = _top_state(subspace, lines.get("retreat"), motion.start.q)
     end = _top_state(subspace, lines.get("approach"), motion.end.q)
-    velocities = via_velocities(vias, setup.joint, via_fraction)
+    velocities = via_velocities(vias, setup.transit, via_fraction)
     return lines, join_vias(start, end, vias, velocities, bounds.transit, motion.label)
 
 
@@ -192,15 +193,16 @@ def first_law(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, can
     return _law(subspace, *_build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias)))
 
 
-def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
+def _line(shape, line: VerticalLine, bounds: LineBounds, joint: JointBounds, fraction: float,
           acceleration: float, reversed_: bool, label: str) -> LineLaw:
-    """The line's law; its top speed within reach, and within what the transit piece it joins
-    allows; its top acceleration `acceleration` of its bound, braking the line's motion (the rise's,
-    or run backwards the descent's) where positive."""
+    """The line's law; its top speed within reach, and such that the transit takes over within the
+    joints' limits (its own pieces, bound by a held box or slowed, start from there); its top
+    acceleration `acceleration` of its bound, braking the line's motion (the rise's, or run
+    backwards the descent's) where positive."""
     slope = np.abs(shape.top[1])[list(FREE_JOINTS)] + 1e-12
     bend = np.abs(shape.top[2])[list(FREE_JOINTS)] + 1e-12
-    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
-    cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
+    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within the joints' limits
+    cap = min(float(np.min(joint.velocity / slope)), float(np.sqrt(np.min(0.9 * joint.acceleration / bend))))
     speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))
     # in the law's own (rising) time, braking the descent of an approach is a rising acceleration
     top_acceleration = (1.0 if reversed_ else -1.0) * acceleration * bounds.acceleration
