@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from palplan.errors import RetimingError
+from palplan.timing.fit import clock_reach
 from palplan.timing.joins import JointBounds, State, join_vias, via_velocities
 from palplan.timing.line import LineBounds, line_law, line_shape, reachable_speed
 from palplan.timing.sampled import states_at
@@ -95,20 +96,37 @@ def test_a_line_law_hands_its_top_acceleration_to_the_transit(length, fraction, 
     assert abs(h_end[0][0] - length) < 1e-9 and abs(h_end[1][0] - top) < 1e-9
     assert abs(h_end[2][0] - pull * acc) < 1e-9
     q_top, qd_top, qdd_top = law.top_state()
-    step = 1e-3  # the top is the law's end (rising) or its start (run backwards)
+    # the top is the law's end (rising) or its start (run backwards); a short step, as a jerk phase
+    # may end anywhere within the stencil (its error grows with the jerk's jump times the step)
+    step = 1e-5
     at = np.array([law.duration - k * step for k in range(4)]) if not backwards else np.arange(4) * step
     q = law.states(at)[0]
     sign = 1.0 if not backwards else -1.0  # differences towards the line's foot
     velocity = sign * (3.0 * q[0] - 4.0 * q[1] + q[2]) / (2.0 * step)
     acceleration = (2.0 * q[0] - 5.0 * q[1] + 4.0 * q[2] - q[3]) / step**2
     assert np.allclose(q[0], q_top, atol=1e-9)
-    assert np.allclose(velocity, qd_top, atol=2e-4)
-    assert np.allclose(acceleration, qdd_top, atol=2e-2)
+    assert np.allclose(velocity, qd_top, atol=1e-6)
+    assert np.allclose(acceleration, qdd_top, atol=5e-3)
     # and within its bounds on the way
     t = np.arange(int(np.ceil(law.duration / H)) + 1) * H
     hd = np.array([law.trajectory.at_time(float(x))[1][0] for x in np.minimum(t, law.duration)])
     hdd = np.array([law.trajectory.at_time(float(x))[2][0] for x in np.minimum(t, law.duration)])
     assert np.all(hd >= -1e-9) and np.all(hd <= speed * (1 + 1e-9)) and np.all(np.abs(hdd) <= acc * (1 + 1e-9))
+
+
+def test_the_clocks_reach_speeds_each_sample_by_its_most_binding_quantity(cell):
+    """At the aim everywhere, nothing to take; an order-n quantity at a fraction f of the aim lets
+    its samples run f^(-1/n) times quicker; the clock's range caps both ways."""
+    h, aim, (low, high) = cell.motion.sample_period, cell.timing.clock_aim, cell.timing.clock_rate_range
+    n = 100
+    at_aim = {"joint velocity": np.full(n, aim), "joint acceleration": np.full(n, aim)}
+    assert abs(clock_reach(cell, at_aim, n) - n * h) < 1e-12
+    slack = {"joint velocity": np.full(n, 0.8 * aim), "joint jerk": np.full(n, 0.8**3 * aim)}
+    assert abs(clock_reach(cell, slack, n) - 0.8 * n * h) < 1e-12
+    idle = {"joint acceleration": np.zeros(n)}
+    assert abs(clock_reach(cell, idle, n) - n * h / high) < 1e-12
+    over = {"box jerk": np.full(n, 10.0 * aim)}
+    assert abs(clock_reach(cell, over, n) - n * h / low) < 1e-12
 
 
 BOUNDS = JointBounds(np.array([4.36, 4.36, 4.36, 11.3]), np.array([10.0, 10.0, 10.0, 20.0]),

@@ -41,6 +41,7 @@ class TimedMotion:
     attempts: int
     peak_ratios: dict[str, float]
     clocked: bool = False  # run on the new clock along its path (timing/warp.py), not as fitted
+    clock_reach: float = math.inf  # s: about what the new clock can make of it (clock_reach)
 
 
 def peak_ratios(robot: RobotModel, cell: Cell, q: np.ndarray, holding: bool) -> dict[str, np.ndarray]:
@@ -155,13 +156,29 @@ def fit_limits(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: M
         worst = {k: float(np.max(v)) for k, v in ratios.items()}
         if max(worst.values()) <= 1.0:
             timed = TimedMotion(positions=q, velocities=qd, accelerations=qdd, spans=law.spans,
-                                duration=law.duration, candidate=candidate, attempts=attempt, peak_ratios=worst)
+                                duration=law.duration, candidate=candidate, attempts=attempt, peak_ratios=worst,
+                                clock_reach=clock_reach(cell, ratios, len(q)))
             return timed, law
         bounds = _stretch(bounds, ratios, piece_index, times, _MARGIN - 0.02 * attempt,
                           whole=attempt > cell.timing.max_attempts // 2)
     detail = ", ".join(f"{k} {v:.3f}" for k, v in worst.items())
     raise RetimingError(f"{motion.label}: limits still exceeded after {cell.timing.max_attempts} attempts "
                         f"(peak / limit: {detail})")
+
+
+def clock_reach(cell: Cell, ratios: dict[str, np.ndarray], count: int) -> float:
+    """About the duration the new clock (timing/warp.py) can give a law, from its samples' ratios
+    to their limits: every sample sped up until its most binding quantity meets the clock's aim
+    (a quantity of order n grows with the n-th power of the rate), within the clock's range. It
+    ignores that the rate must change smoothly: a guide to choose a law by, not a bound."""
+    slowness = np.zeros(count)  # per sample, the least time per unit of old time
+    for name, values in ratios.items():
+        order = QUANTITY_ORDER[name]
+        per_sample = np.zeros(count)
+        per_sample[:min(count, len(values))] = np.abs(values[:count])
+        slowness = np.maximum(slowness, (per_sample / cell.timing.clock_aim) ** (1.0 / order))
+    low, high = cell.timing.clock_rate_range
+    return float(np.sum(np.clip(slowness, 1.0 / high, 1.0 / low)) * cell.motion.sample_period)
 
 
 def _initial_bounds(setup: CandidateSetup, vias: np.ndarray) -> _Pieces:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -74,7 +74,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         name = f"direct, lines +{up:.2f}/+{down:.2f} m"
         options += [(longer, longer_setup, name, ends, (a, b), 0.0, still)
                     for a in (quick if up else fractions) for b in (quick if down else fractions)]
-    kept = search.quickest(options, _Kept(timed, law, plain))
+    first_kept = _Kept(timed, law, plain)
+    kept = search.quickest(options, first_kept)
     # then, around the law kept, each line's top acceleration: a line that brakes its motion
     # before the top (or still speeds it there) hands the transit a state it turns from sooner
     path, path_setup, name, vias, top, via, _ = kept.option
@@ -83,8 +84,11 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     downs = pulls if path.approach is not None and top[1] > 0.0 else (0.0,)
     kept = search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b],
                            kept)
+    # of the laws kept in turn (each quicker as fitted than the one before), the one the new clock
+    # can make quickest: where a law has slack, the clock takes it
+    chosen = min([first_kept, *search.found], key=lambda k: k.timed.clock_reach)
     # the same path, quicker where the law has slack
-    return warped(robot, cell, motion, kept.law, kept.timed)
+    return warped(robot, cell, motion, chosen.law, chosen.timed)
 
 
 # A candidate with what it is timed on: its path (the motion, or the motion with longer lines),
@@ -111,6 +115,7 @@ class _Search:
     subspace: LevelSubspace
     transit_free: Callable[[np.ndarray], bool]
     max_step: float
+    found: list[_Kept] = field(default_factory=list)  # every law kept, in turn
 
     def quickest(self, options: list[Option], kept: _Kept) -> _Kept:
         """The quickest of `options`, fitted within every limit and collision-free, if quicker
@@ -141,6 +146,7 @@ class _Search:
             if timed.duration < kept.timed.duration and self.transit_free(
                     _dense_transit(self.subspace, timed, self.cell.motion.sample_period, self.max_step, acceleration)):
                 kept = _Kept(timed, law, option)
+                self.found.append(kept)
         return kept
 
 
