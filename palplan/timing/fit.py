@@ -95,7 +95,6 @@ class CandidateSetup:
 
     shapes: dict[str, LineShape]
     lines: dict[str, LineBounds]
-    joint: JointBounds  # the free joints' limits (scaled): what a line's top may hand the transit
     transit: JointBounds  # the transit pieces' starting bounds: the joints', and a held box's
 
 
@@ -121,7 +120,7 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
             shapes[name] = line_shape(line.heights, line.points)
             lines[name] = line_bounds(shapes[name], line.length, robot.velocity_limit * scale,
                                       robot.acceleration_limit * scale, robot.jerk_limit * scale, box_acc, box_jerk)
-    return CandidateSetup(shapes, lines, joint, transit)
+    return CandidateSetup(shapes, lines, transit)
 
 
 def _tip_levers(robot: RobotModel, motion: MotionPath) -> np.ndarray:
@@ -194,8 +193,9 @@ def _build(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, candid
         if line is None:
             continue
         line_bounds_now = bounds.retreat if name == "retreat" else bounds.approach
+        piece = bounds.transit[0] if name == "retreat" else bounds.transit[-1]
         end = 1 if name == "approach" else 0
-        lines[name] = _line(setup.shapes[name], line, line_bounds_now, setup.joint, top_fraction[end],
+        lines[name] = _line(setup.shapes[name], line, line_bounds_now, piece, top_fraction[end],
                             top_acceleration[end], name == "approach", f"{motion.label} {name}")
     start = _top_state(subspace, lines.get("retreat"), motion.start.q)
     end = _top_state(subspace, lines.get("approach"), motion.end.q)
@@ -210,16 +210,15 @@ def first_law(subspace: LevelSubspace, motion: MotionPath, vias: np.ndarray, can
     return _law(subspace, *_build(subspace, motion, vias, candidate, setup, _initial_bounds(setup, vias)))
 
 
-def _line(shape, line: VerticalLine, bounds: LineBounds, joint: JointBounds, fraction: float,
+def _line(shape, line: VerticalLine, bounds: LineBounds, transit: JointBounds, fraction: float,
           acceleration: float, reversed_: bool, label: str) -> LineLaw:
-    """The line's law; its top speed within reach, and such that the transit takes over within the
-    joints' limits (its own pieces, bound by a held box or slowed, start from there); its top
-    acceleration `acceleration` of its bound, braking the line's motion (the rise's, or run
-    backwards the descent's) where positive."""
+    """The line's law; its top speed within reach, and within what the transit piece it joins
+    allows; its top acceleration `acceleration` of its bound, braking the line's motion (the rise's,
+    or run backwards the descent's) where positive."""
     slope = np.abs(shape.top[1])[list(FREE_JOINTS)] + 1e-12
     bend = np.abs(shape.top[2])[list(FREE_JOINTS)] + 1e-12
-    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within the joints' limits
-    cap = min(float(np.min(joint.velocity / slope)), float(np.sqrt(np.min(0.9 * joint.acceleration / bend))))
+    # the transit takes over q' = q_h h' and q'' = q_hh h'^2: both within its piece's bounds
+    cap = min(float(np.min(transit.velocity / slope)), float(np.sqrt(np.min(0.9 * transit.acceleration / bend))))
     speed = min(bounds.speed, cap, 0.98 * reachable_speed(line.length, bounds.acceleration, bounds.jerk))
     # in the law's own (rising) time, braking the descent of an approach is a rising acceleration
     top_acceleration = (1.0 if reversed_ else -1.0) * acceleration * bounds.acceleration
