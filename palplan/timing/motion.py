@@ -48,7 +48,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     line's top speed, via speed; through the planned vias, or straight from line top to line top,
     where the line tops' speeds bend the path away from the straight segment, also with the lines
     continued up) is kept when it is quicker and its transit is collision-free. Around the one
-    kept, each line's top acceleration is tried too.
+    kept, each line's top acceleration is tried too. Of the laws kept in turn, the one with the
+    most slack for the new clock (fit.clock_reach) then runs on it.
     """
     search = _Search(robot, cell, subspace, transit_free, max_step)
     planned = motion.transit
@@ -84,11 +85,13 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     downs = pulls if path.approach is not None and top[1] > 0.0 else (0.0,)
     kept = search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b],
                            kept)
-    # of the laws kept in turn (each quicker as fitted than the one before), the one the new clock
-    # can make quickest: where a law has slack, the clock takes it
+    # the new clock runs the same path quicker where the law has slack: of the laws kept in turn
+    # (each quicker, as fitted, than the one before), the one it can make quickest
     chosen = min([first_kept, *search.found], key=lambda k: k.timed.clock_reach)
-    # the same path, quicker where the law has slack
-    return warped(robot, cell, motion, chosen.law, chosen.timed)
+    result = warped(robot, cell, motion, chosen.law, chosen.timed)
+    if not result.clocked and chosen is not kept:  # no clock for it: the quickest as fitted, then
+        result = min(result, warped(robot, cell, motion, kept.law, kept.timed), key=lambda t: t.duration)
+    return result
 
 
 # A candidate with what it is timed on: its path (the motion, or the motion with longer lines),
@@ -108,8 +111,10 @@ class _Kept(NamedTuple):
     option: Option
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Search:
+    """The candidates' search of one motion, and every law it has kept."""
+
     robot: RobotModel
     cell: Cell
     subspace: LevelSubspace
