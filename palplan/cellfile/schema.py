@@ -98,7 +98,7 @@ class TimingSettings:
     via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
     line_extensions: tuple[float, ...]  # m: vertical lines also tried this much longer, straight across between them
     extended_top_fractions: tuple[float, ...]  # top speeds tried for a line made longer (it is for a quick end)
-    # of a line's acceleration bound at its top, tried around the kept law (+ brakes the line's motion)
+    # of a line's acceleration bound at its top, tried around the law with the most slack for the clock
     line_top_accelerations: tuple[float, ...]
     clock_aim: float  # fraction of every limit the new clock on the kept law's path aims at
     clock_knot_spacing: float  # s: between the knots of the new clock's spline

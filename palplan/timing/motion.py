@@ -47,9 +47,9 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     the planner has checked, and it needs no check of its own. Every other candidate (each
     line's top speed, via speed; through the planned vias, or straight from line top to line top,
     where the line tops' speeds bend the path away from the straight segment, also with the lines
-    continued up) is kept when it is quicker and its transit is collision-free. Around the one
-    kept, each line's top acceleration is tried too. Of the laws kept in turn, the one with the
-    most slack for the new clock (fit.clock_reach) then runs on it.
+    continued up) is kept when it is quicker and its transit is collision-free. Of the laws kept
+    in turn, the one with the most slack for the new clock (fit.clock_reach) is tried with each
+    line's top acceleration too; the one of all with the most slack then runs on the new clock.
     """
     search = _Search(robot, cell, subspace, transit_free, max_step)
     planned = motion.transit
@@ -76,21 +76,24 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         options += [(longer, longer_setup, name, ends, (a, b), 0.0, still)
                     for a in (quick if up else fractions) for b in (quick if down else fractions)]
     first_kept = _Kept(timed, law, plain)
-    kept = search.quickest(options, first_kept)
-    # then, around the law kept, each line's top acceleration: a line that brakes its motion
-    # before the top (or still speeds it there) hands the transit a state it turns from sooner
+    search.quickest(options, first_kept)
+    # then, around the law with the most slack for the new clock (fit.clock_reach), each line's
+    # top acceleration: a line that brakes its motion before the top (or still speeds it there)
+    # hands the transit a state it turns from sooner
+    kept = min([first_kept, *search.found], key=lambda k: k.timed.clock_reach)
     path, path_setup, name, vias, top, via, _ = kept.option
     pulls = (0.0,) + cell.timing.line_top_accelerations
     ups = pulls if path.retreat is not None and top[0] > 0.0 else (0.0,)
     downs = pulls if path.approach is not None and top[1] > 0.0 else (0.0,)
-    kept = search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b],
-                           kept)
-    # the new clock runs the same path quicker where the law has slack: of the laws kept in turn
-    # (each quicker, as fitted, than the one before), the one it can make quickest
-    chosen = min([first_kept, *search.found], key=lambda k: k.timed.clock_reach)
+    search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b], kept)
+    # the new clock runs the same path quicker where the law has slack: of all the laws kept, the
+    # one it can make quickest
+    laws = [first_kept, *search.found]
+    chosen = min(laws, key=lambda k: k.timed.clock_reach)
     result = warped(robot, cell, motion, chosen.law, chosen.timed)
-    if not result.clocked and chosen is not kept:  # no clock for it: the quickest as fitted, then
-        result = min(result, warped(robot, cell, motion, kept.law, kept.timed), key=lambda t: t.duration)
+    fastest = min(laws, key=lambda k: k.timed.duration)
+    if not result.clocked and fastest is not chosen:  # no clock for it: the quickest as fitted, then
+        result = min(result, warped(robot, cell, motion, fastest.law, fastest.timed), key=lambda t: t.duration)
     return result
 
 
