@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 THREE := node_modules/three/build/three.module.js
 
-.PHONY: plan test bench profile lint clean
+.PHONY: plan test bench variants profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test: $(STAMP) $(THREE)
 
 bench: $(STAMP)
 	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 3 --out out
+
+# the default cell and its variants (cell/variants.toml): durations and their total
+variants: $(STAMP)
+	$(BIN)/python -m palplan.variants cell/variants.toml
 
 # one plan of the default cell in one process (PALPLAN_WORKERS=1: the child's share shows too)
 profile: $(STAMP) $(THREE)

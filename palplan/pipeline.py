@@ -80,13 +80,15 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
 
 
 def plan(cell_path: str, pallets: int = 1,
-         on_assembled: Callable[[Cell, RobotModel, list[BoxTask], Trajectory], None] | None = None) -> PlanResult:
+         on_assembled: Callable[[Cell, RobotModel, list[BoxTask], Trajectory], None] | None = None,
+         edits: dict | None = None) -> PlanResult:
     """Plan the cell's job for `pallets` pallets in a row (an empty one replaces each full one).
     on_assembled is called with the trajectory before it is checked (work that can start on it,
-    such as drawing plots, whose result is used only if the checks pass).
+    such as drawing plots, whose result is used only if the checks pass). edits: fields of the
+    cell file set to other values first (load_cell).
     Raises CellError, UnreachableError, PlanningError or RetimingError."""
     watch = _Stopwatch()
-    cell = watch.run("cell", load_cell, cell_path)
+    cell = watch.run("cell", load_cell, cell_path, edits)
     robot = watch.run("robot model", load_robot, cell)
     tasks = box_tasks(cell, pallets)
     conflicts = resting_box_conflicts(cell, tasks)

@@ -7,6 +7,8 @@ import pytest
 from palplan.cellfile import load_cell
 from palplan.cli import main
 from palplan.errors import CellError
+from palplan.variants import load_variants
+from tests.conftest import DEFAULT_CELL, ROOT
 
 
 def _edit(path, old, new):
@@ -65,3 +67,37 @@ def test_a_slot_inside_the_robot_base_is_a_bad_cell(cell_copy, tmp_path, capsys)
     assert "the slot of box 3 (stack 1, layer 2) is 4.0 mm into cylinder_base" in err
     assert "box 2" not in err  # stack 2 is clear
     assert not out.exists() or not any(out.rglob("*"))
+
+
+def test_edits_set_fields_before_the_cell_is_read(cell_copy):
+    plain = load_cell(cell_copy)
+    moved = load_cell(cell_copy, {"pick.center_m": [0.66, 0.25, 0.62], "obstacles[3].center_m": [0.05, 0.62, 0.05]})
+    assert moved.pick.center.tolist() == [0.66, 0.25, 0.62]
+    pallet = next(o for o in moved.obstacles if o.name == moved.pallet.obstacle)
+    assert pallet.center.tolist() == [0.05, 0.62, 0.05]
+    assert moved.sha256 != plain.sha256  # the record of a plan tells the edited cell from the file
+    with pytest.raises(CellError) as info:
+        load_cell(cell_copy, {"pick.centre_m": [0.66, 0.25, 0.62]})
+    assert info.value.field == "pick.centre_m"
+    with pytest.raises(CellError) as info:
+        load_cell(cell_copy, {"obstacles[9].center_m": [0.0, 0.0, 0.0]})
+    assert info.value.field == "obstacles[9].center_m"
+    with pytest.raises(CellError) as info:  # an edited value is checked like the file's own
+        load_cell(cell_copy, {"box.mass_kg": -1.0})
+    assert info.value.field == "box.mass_kg"
+
+
+def test_the_variants_file_names_cells_that_load():
+    base, variants = load_variants(ROOT / "cell" / "variants.toml")
+    assert base.resolve() == DEFAULT_CELL.resolve() and len(variants) >= 6
+    for name, edits in variants:
+        cell = load_cell(base, edits)
+        assert cell.pick.center.tolist() == edits["pick.center_m"], name
+
+
+def test_a_variants_file_without_a_base_is_named(tmp_path):
+    bad = tmp_path / "variants.toml"
+    bad.write_text('[[variants]]\nname = "x"\nedits = { "pick.center_m" = [0.6, 0.2, 0.62] }\n')
+    with pytest.raises(CellError) as info:
+        load_variants(bad)
+    assert info.value.field == "base" and str(bad) in str(info.value)

@@ -145,8 +145,10 @@ def _check_number(reader: _Reader, field: str, value: Any, positive: bool,
     return number
 
 
-def load_cell(path: str | Path) -> Cell:
-    """Load and validate a cell file. Raises CellError naming the file, the field and the reason."""
+def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
+    """Load and validate a cell file. Raises CellError naming the file, the field and the reason.
+    edits: field -> value, set in the file's data before it is read (fields as the errors name
+    them, e.g. "pick.center_m", "obstacles[3].center_m"); the cell's hash covers them too."""
     file_path = Path(path)
     shown = str(path)
     try:
@@ -157,6 +159,10 @@ def load_cell(path: str | Path) -> Cell:
         data = tomllib.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise CellError(shown, "(file)", f"is not valid TOML: {exc}") from None
+    if edits:
+        for field, value in edits.items():
+            _set_field(shown, data, field, value)
+        raw += repr(sorted(edits.items())).encode()
     reader = _Reader(shown, data)
 
     robot = _robot(reader, file_path.parent)
@@ -194,6 +200,29 @@ def load_cell(path: str | Path) -> Cell:
                 motion=motion, ik=ik, planner=planner, timing=timing)
     _check_consistency(reader, cell)
     return cell
+
+
+def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None:
+    """Set one existing field ("table.key", "array[i].key") of the parsed file to value."""
+    node: Any = data
+    parts = field.split(".")
+    for depth, part in enumerate(parts):
+        name, _, index = part.partition("[")
+        last = depth == len(parts) - 1
+        if not isinstance(node, dict) or name not in node:
+            raise CellError(shown, field, "cannot be edited: no such field in the file")
+        if index:
+            items = node[name]
+            i = int(index.rstrip("]")) if index.rstrip("]").isdigit() else -1
+            if not isinstance(items, list) or not 0 <= i < len(items):
+                raise CellError(shown, field, "cannot be edited: no such item in the file")
+            if last:
+                items[i] = value
+            node = items[i]
+        elif last:
+            node[name] = value
+        else:
+            node = node[name]
 
 
 def _robot(reader: _Reader, base_dir: Path) -> RobotSpec:
