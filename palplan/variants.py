@@ -7,10 +7,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
+from palplan.cellfile.load import read_toml
 from palplan.errors import CellError, PalplanError
 from palplan.pipeline import plan
 
@@ -18,12 +18,7 @@ from palplan.pipeline import plan
 def load_variants(path: str | Path) -> tuple[Path, list[tuple[str, dict[str, Any]]]]:
     """The base cell file and each variant's (name, edits); errors name the file and the field."""
     shown = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CellError(shown, "(file)", f"cannot be read: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CellError(shown, "(file)", f"is not valid TOML: {exc}") from None
+    _, data = read_toml(path)
     base = data.get("base")
     if not isinstance(base, str) or not base:
         raise CellError(shown, "base", "must name the cell file the variants edit")

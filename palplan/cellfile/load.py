@@ -145,20 +145,26 @@ def _check_number(reader: _Reader, field: str, value: Any, positive: bool,
     return number
 
 
+def read_toml(path: str | Path) -> tuple[bytes, dict[str, Any]]:
+    """A TOML file's bytes and its data; CellError naming the file if it cannot be read or parsed."""
+    shown = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise CellError(shown, "(file)", f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        return raw, tomllib.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise CellError(shown, "(file)", f"is not valid TOML: {exc}") from None
+
+
 def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
     """Load and validate a cell file. Raises CellError naming the file, the field and the reason.
     edits: field -> value, set in the file's data before it is read (fields as the errors name
     them, e.g. "pick.center_m", "obstacles[3].center_m"); the cell's hash covers them too."""
     file_path = Path(path)
     shown = str(path)
-    try:
-        raw = file_path.read_bytes()
-    except OSError as exc:
-        raise CellError(shown, "(file)", f"cannot be read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise CellError(shown, "(file)", f"is not valid TOML: {exc}") from None
+    raw, data = read_toml(path)
     if edits:
         for field, value in edits.items():
             _set_field(shown, data, field, value)
@@ -208,12 +214,13 @@ def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None
     parts = field.split(".")
     for depth, part in enumerate(parts):
         name, _, index = part.partition("[")
+        index = index.removesuffix("]")
         last = depth == len(parts) - 1
         if not isinstance(node, dict) or name not in node:
             raise CellError(shown, field, "cannot be edited: no such field in the file")
         if index:
             items = node[name]
-            i = int(index.rstrip("]")) if index.rstrip("]").isdigit() else -1
+            i = int(index) if index.isdigit() else -1
             if not isinstance(items, list) or not 0 <= i < len(items):
                 raise CellError(shown, field, "cannot be edited: no such item in the file")
             if last:
