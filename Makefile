@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 THREE := node_modules/three/build/three.module.js
 
-.PHONY: plan test bench variants profile lint clean
+.PHONY: plan test bench bench-optimise variants profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test: $(STAMP) $(THREE)
 
 bench: $(STAMP)
 	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 3 --out out
+
+# the same with the optimiser on (palplan plan --optimise): the default plan once, a minute or so
+bench-optimise: $(STAMP)
+	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 1 --long-pallets 0 --optimise --out out/optimise
 
 # the default cell and its variants (cell/variants.toml): durations and their total
 variants: $(STAMP)

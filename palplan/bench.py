@@ -34,7 +34,7 @@ def report_controller(result: PlanResult) -> dict:
             "reached_all": run.reached_all, "peak_speed_fraction": run.peak_speed_ratio}
 
 
-def one_run(cell: str, pallets: int, count_checks: bool = False) -> dict:
+def one_run(cell: str, pallets: int, count_checks: bool = False, edits: dict | None = None) -> dict:
     """One plan with its export (files built in memory, as `palplan plan` writes them). With
     count_checks, every collision check is counted and timed, all in this process (a child's
     checks could not be counted): a run for the counts, not for the wall time."""
@@ -59,7 +59,7 @@ def one_run(cell: str, pallets: int, count_checks: bool = False) -> dict:
             entry[0].valid = counting(name)
     began = time.perf_counter()
     try:
-        result, files = planned_files(cell, pallets, __version__)
+        result, files = planned_files(cell, pallets, __version__, edits=edits)
     finally:
         if count_checks:
             del os.environ["PALPLAN_WORKERS"]
@@ -77,9 +77,9 @@ def one_run(cell: str, pallets: int, count_checks: bool = False) -> dict:
             "transit_queries_s": ompl, "bytes": sum(len(v) for v in files.values())}
 
 
-def job_figures(cell: str, pallets: int, repeat: int) -> dict:
-    runs = [one_run(cell, pallets) for _ in range(repeat)]
-    counted = one_run(cell, pallets, count_checks=True)
+def job_figures(cell: str, pallets: int, repeat: int, edits: dict | None = None) -> dict:
+    runs = [one_run(cell, pallets, edits=edits) for _ in range(repeat)]
+    counted = one_run(cell, pallets, count_checks=True, edits=edits)
     result: PlanResult = runs[0]["result"]
     walls = [r["wall_s"] for r in runs]
     to_export = [r["wall_to_export_s"] for r in runs]
@@ -101,6 +101,8 @@ def job_figures(cell: str, pallets: int, repeat: int) -> dict:
         "motions": len(result.motions), "motions_reused": sum(m.reuses is not None for m in result.motions),
         "unique_motions_on_the_new_clock": sum(law.clocked for law, m in zip(result.laws, result.motions)
                                                if m.reuses is None),
+        "unique_motions_optimised": sum(law.optimised for law, m in zip(result.laws, result.motions)
+                                        if m.reuses is None),
         "collision_checks": counted["checks"], "peak_memory_mb": max(r["peak_bytes"] for r in runs) / 2**20,
         "output_mb": runs[0]["bytes"] / 2**20,
         "trajectory_s": duration, "time_per_box_s": duration / boxes, "boxes_per_hour": 3600 * boxes / duration,
@@ -134,7 +136,7 @@ def print_job(name: str, figures: dict) -> None:
           f"{figures['boxes_per_hour']:.0f} boxes per hour")
     unique = figures["motions"] - figures["motions_reused"]
     print(f"  on the new clock    {figures['unique_motions_on_the_new_clock']} of the {unique} unique motions "
-          f"(any other as fitted)")
+          f"(any other as fitted); optimised {figures['unique_motions_optimised']}")
     print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
           f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
     print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 still on the vertical lines, "
@@ -154,11 +156,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--long-pallets", type=int, default=10, help="pallets of the long job (0: skip it)")
     parser.add_argument("--out", default="out")
+    parser.add_argument("--optimise", action="store_true",
+                        help="with the cell's optimiser on (palplan plan --optimise)")
     args = parser.parse_args(argv)
-    figures = {"cell": args.cell, "default": job_figures(args.cell, 1, args.repeat)}
+    edits = {"optimiser.enabled": True} if args.optimise else None
+    figures = {"cell": args.cell, "optimiser": args.optimise, "default": job_figures(args.cell, 1, args.repeat, edits)}
     print_job("default plan", figures["default"])
     if args.long_pallets > 0:
-        figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat))
+        figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
     print(f"wrote {args.out}/bench.json")

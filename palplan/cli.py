@@ -22,6 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--pallets", type=_positive_int, default=1,
                       help="pallets in a row, an empty one replacing each full one (default: 1); "
                            "written to out/<cell>-<N>-pallets/ when more than one")
+    plan.add_argument("--optimise", action="store_true",
+                      help="optimise each motion's law in joint space too (the cell's [optimiser], IPOPT): "
+                           "a shorter trajectory for 20-40x the planning time")
     _file_command(sub, "export-mcap", "write a Foxglove MCAP of a palplan trajectory",
                   "MCAP file (default: beside the trajectory, .mcap)")
     _file_command(sub, "plot", "write PNG plots of a trajectory", "folder for the PNG files", out_required=True)
@@ -57,7 +60,8 @@ def _plan(args: argparse.Namespace) -> int:
     from palplan.export.bundle import planned_files
 
     began = time.perf_counter()
-    result, files = planned_files(args.cell, args.pallets, __version__)
+    edits = {"optimiser.enabled": True} if args.optimise else None
+    result, files = planned_files(args.cell, args.pallets, __version__, edits=edits)
     traj = result.trajectory
     summary = result.summary()
     target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
@@ -69,6 +73,10 @@ def _plan(args: argparse.Namespace) -> int:
     print(f"  total duration   {summary['duration_s']:.3f} s ({len(traj.times)} samples every "
           f"{result.cell.motion.sample_period * 1000:.0f} ms)")
     print(f"  time per box     {summary['time_per_box_s']:.3f} s (last release at {summary['last_release_s']:.3f} s)")
+    if result.cell.optimiser.enabled:
+        unique = [law for law, m in zip(result.laws, result.motions) if m.reuses is None]
+        print(f"  optimised        {sum(law.optimised for law in unique)} of {len(unique)} unique motions "
+              "(the others: quicker as timed, or the program's law collided or broke a limit)")
     print("  checks:")
     for check in result.checks:
         print("    " + check.line())

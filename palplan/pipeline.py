@@ -11,9 +11,10 @@ import numpy as np
 from palplan.cellfile.load import load_cell
 from palplan.cellfile.pattern import BoxTask, box_tasks
 from palplan.cellfile.schema import Cell
+from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
-from palplan.collision.world import resting_box_conflicts
+from palplan.collision.world import CollisionWorld, resting_box_conflicts
 from palplan.errors import CellError, PlanningError
 from palplan.parallel import SharedWork
 from palplan.planning.motions import motion_paths, rest_lines, rest_states
@@ -64,19 +65,46 @@ class _Stopwatch:
 
 
 def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionPath], world: FastWorld,
-                  max_step: float) -> list[TimedMotion]:
+                  max_step: float, tasks: list[BoxTask]) -> list[TimedMotion]:
     """Each motion's time law, the unique ones shared with the other core; a repeated path has
     the same time law as the first."""
     # the motions holding a box first: their laws take longest (the box's bounds), and the
     # shorter ones left for last keep both cores busy to the end
     unique = sorted((i for i, m in enumerate(motions) if m.reuses is None), key=lambda i: motions[i].held is None)
 
+    optimise = _optimiser(robot, cell, subspace, tasks, world, max_step) if cell.optimiser.enabled else None
+
     def time_one(index: int) -> TimedMotion:
         m = motions[index]
-        return time_motion(robot, cell, subspace, m, world.path_checker(m.scenes["transit"]).states_free, max_step)
+        timed = time_motion(robot, cell, subspace, m, world.path_checker(m.scenes["transit"]).states_free, max_step)
+        return timed if optimise is None else optimise(m, timed)
 
     laws = dict(zip(unique, SharedWork(time_one, unique).results()))
     return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
+
+
+def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld,
+               max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
+    """The optimiser stage (timing/optimise.py) with what it checks against; made before the work
+    is shared, so the child inherits it."""
+    from palplan.timing.optimise import OptimiserChecks, optimised, tool_expressions  # CasADi only when used
+
+    tools = tool_expressions(robot, subspace)
+    exact = CollisionWorld(cell, robot, 0.0)
+    inflate = cell.motion.clearance_min + cell.planner.padding  # the planner's world, as FastWorld was made
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
+    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0)
+
+    def optimise(motion: MotionPath, timed: TimedMotion) -> TimedMotion:
+        transit = SceneChecker(exact, motion.scenes["transit"], tasks)
+        checks = OptimiserChecks(
+            states_free=lambda kind, states: world.path_checker(motion.scenes[kind]).states_free(states),
+            transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
+            radii=radii, max_step=max_step)
+        return optimised(robot, cell, subspace, motion, timed, tools, checks)
+
+    return optimise
 
 
 def plan(cell_path: str, pallets: int = 1,
@@ -105,7 +133,7 @@ def plan(cell_path: str, pallets: int = 1,
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
-    timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step)
+    timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, tasks)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     if on_assembled is not None:

@@ -16,6 +16,7 @@ from palplan.cellfile.schema import (
     IKSettings,
     MotionRules,
     Obstacle,
+    OptimiserSettings,
     PalletSpec,
     PickSpec,
     PlannerSettings,
@@ -203,9 +204,21 @@ def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",
                 robot=robot, obstacles=obstacles, box=box, pick=pick, pallet=pallet,
-                motion=motion, ik=ik, planner=planner, timing=timing)
+                motion=motion, ik=ik, planner=planner, timing=timing, optimiser=_optimiser(reader))
     _check_consistency(reader, cell)
     return cell
+
+
+def _optimiser(reader: _Reader) -> OptimiserSettings:
+    field = "optimiser.knots"
+    knots = reader._lookup(field)
+    if (not isinstance(knots, list) or len(knots) != 3
+            or any(isinstance(k, bool) or not isinstance(k, int) or k < 2 for k in knots)):
+        raise reader.fail(field, f"must be 3 integers of at least 2 (retreat, transit, approach), got {knots!r}")
+    return OptimiserSettings(enabled=reader.boolean("optimiser.enabled"), knots=(knots[0], knots[1], knots[2]),
+                             aim=reader.number("optimiser.aim", positive=True, max_value=1.0),
+                             iterations=reader.integer("optimiser.iterations", min_value=1),
+                             tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0))
 
 
 def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None:

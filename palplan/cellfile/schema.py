@@ -109,6 +109,15 @@ class TimingSettings:
 
 
 @dataclass(frozen=True)
+class OptimiserSettings:
+    enabled: bool  # each motion's law then optimised in joint space (timing/optimise.py)
+    knots: tuple[int, int, int]  # intervals of the retreat, the transit and the approach
+    aim: float  # fraction of every limit the program aims at
+    iterations: int  # IPOPT's iterations at most, per program
+    tube_margin: float  # m: kept from the spec's clearance inside the tube around the timing's law
+
+
+@dataclass(frozen=True)
 class Cell:
     path: str
     sha256: str
@@ -123,6 +132,7 @@ class Cell:
     ik: IKSettings
     planner: PlannerSettings
     timing: TimingSettings
+    optimiser: OptimiserSettings
 
     def obstacle(self, name: str) -> Obstacle:
         for obstacle in self.obstacles:

@@ -103,13 +103,16 @@ class BackgroundFiles:
 
 
 def planned_files(cell_path: str, pallets: int, version: str,
-                  plan_fn: Callable[..., PlanResult] = plan) -> tuple[PlanResult, dict[str, bytes]]:
-    """Plan the cell and make every file, alongside the checks. Raises what plan raises; no
-    process making files outlives a failure."""
+                  plan_fn: Callable[..., PlanResult] = plan,
+                  edits: dict | None = None) -> tuple[PlanResult, dict[str, bytes]]:
+    """Plan the cell (with `edits` of its fields: pipeline.plan) and make every file, alongside
+    the checks. Raises what plan raises; no process making files outlives a failure."""
     holder: list[BackgroundFiles] = []
     try:
-        result = plan_fn(cell_path, pallets, on_assembled=lambda cell, robot, tasks, traj: holder.append(
-            BackgroundFiles(cell, robot, tasks, traj, version)))
+        on_assembled = lambda cell, robot, tasks, traj: holder.append(  # noqa: E731
+            BackgroundFiles(cell, robot, tasks, traj, version))
+        result = (plan_fn(cell_path, pallets, on_assembled=on_assembled) if edits is None
+                  else plan_fn(cell_path, pallets, on_assembled=on_assembled, edits=edits))
         files = plan_files(result, version, holder[0] if holder else None)
     finally:
         for background in holder:

@@ -1,0 +1,374 @@
+"""A motion's minimum-time law in joint space, by a nonlinear program (IPOPT through CasADi).
+
+The timing (timing/motion.py) picks the quickest of a family of laws and re-clocks it along its
+own path. This stage, when `optimiser.enabled`, lets the path itself change: the free joints
+(A1, A2, A3, A6 of the level sub-space, so the box cannot tilt) as a jerk-controlled triple
+integrator over three phases, retreat, transit and approach, each of its own duration, the total
+minimised, with:
+- the joints' speed, acceleration and jerk (A5 = c - A2 - A3 too) within `aim` of their limits at
+  every knot, the jerk exactly (it is piecewise constant);
+- the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
+  knots before a grasp: fit.motion_ratios);
+- on the lines, the tool straight above the rest pose and A6 still at every knot (a box turning
+  on its line would sweep into the next stack), the line at least the spec's length plus 2 mm.
+Collisions are not in the program: the result is checked like any transit (the planner's
+inflated world, states no further apart than its step, each phase in its scene). Where it
+collides, the program is solved again inside a tube around the timing's law, each transit knot
+no further (in robot motion, displacement_bounds) from the law's state at the same fraction of
+the transit than that state's room in the check's world: collision-free at the knots by
+construction. The law is kept only if it is quicker and its samples pass the fit's own measures
+(every limit) and the checks; else the timing's law stays. The start is the timing's law, so the
+result is deterministic for a given cell.
+
+The tool point is a CasADi expression of the joint placements and axes of the pinocchio model
+(pinocchio's own CasADi bindings are not in its PyPI wheels); a test holds it to pinocchio's FK.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from palplan.cellfile.schema import Cell
+from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
+from palplan.planning.transit import subdivided
+from palplan.robot.kinematics import tool_positions
+from palplan.robot.model import RobotModel
+from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
+from palplan.types import MotionPath
+
+_LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
+_LINE_XY_M = 2e-4  # the samples of a line this near the vertical through the rest (the validator allows 0.5 mm)
+_SHORTEST_PHASE_S = 0.05
+
+
+@dataclass(frozen=True)
+class ToolExpressions:
+    """The tool point and its time derivatives as functions of the free joints' state."""
+
+    position: ca.Function  # (x) -> p
+    acceleration: ca.Function  # (x, v, a) -> p''
+    jerk: ca.Function  # (x, v, a, u) -> p'''
+    # IPOPT solvers by the program's structure: everything a motion adds is in its bounds and
+    # starts, so one solver serves every motion of the same shape (building one takes seconds)
+    solvers: dict = field(default_factory=dict, compare=False)
+
+
+def tool_expressions(robot: RobotModel, subspace: LevelSubspace) -> ToolExpressions:
+    x, v, a, u = (ca.SX.sym(name, len(FREE_JOINTS)) for name in "xvau")
+    q = ca.vertcat(x[0], x[1], x[2], 0.0, subspace.pitch_sum - x[1] - x[2], x[3])
+    p = symbolic_tool_position(robot, q)
+    velocity = ca.jtimes(p, x, v)
+    acceleration = ca.jtimes(velocity, ca.vertcat(x, v), ca.vertcat(v, a))
+    jerk = ca.jtimes(acceleration, ca.vertcat(x, v, a), ca.vertcat(v, a, u))
+    return ToolExpressions(ca.Function("p", [x], [p]), ca.Function("pdd", [x, v, a], [acceleration]),
+                           ca.Function("pddd", [x, v, a, u], [jerk]))
+
+
+def symbolic_tool_position(robot: RobotModel, q) -> ca.SX:
+    """World position of the tool frame for the 6 joint values q (CasADi), from the model's joint
+    placements, joint axes and the tool frame's placement."""
+    model = robot.model
+    rotation, position = ca.SX.eye(3), ca.SX.zeros(3)
+    for joint in range(1, model.njoints):
+        placement = model.jointPlacements[joint]
+        position = position + rotation @ ca.DM(placement.translation)
+        rotation = rotation @ ca.DM(placement.rotation) @ _rotation(_axis(model.joints[joint]), q[joint - 1])
+    frame = model.frames[robot.tool_frame_id]
+    if frame.parentJoint != model.njoints - 1:
+        raise ValueError("the tool frame must hang on the last joint")
+    return position + rotation @ ca.DM(frame.placement.translation) + ca.DM(robot.base_translation)
+
+
+def _axis(joint) -> np.ndarray:
+    name = joint.shortname()
+    for suffix, axis in (("RX", (1.0, 0.0, 0.0)), ("RY", (0.0, 1.0, 0.0)), ("RZ", (0.0, 0.0, 1.0))):
+        if name.endswith(suffix):
+            return np.array(axis)
+    if "RevoluteUnaligned" in name:
+        return np.asarray(joint.extract().axis, dtype=float)
+    raise ValueError(f"joint type {name} is not revolute")
+
+
+def _rotation(axis: np.ndarray, angle) -> ca.SX:
+    x, y, z = (float(c) for c in axis / np.linalg.norm(axis))
+    c, s = ca.cos(angle), ca.sin(angle)
+    k = 1.0 - c
+    return ca.vertcat(ca.horzcat(c + x * x * k, x * y * k - z * s, x * z * k + y * s),
+                      ca.horzcat(y * x * k + z * s, c + y * y * k, y * z * k - x * s),
+                      ca.horzcat(z * x * k - y * s, z * y * k + x * s, c + z * z * k))
+
+
+@dataclass(frozen=True)
+class OptimiserChecks:
+    """What the optimised law is checked with: per scene kind, the planner's collision check of
+    (K, 6) states (its world inflated); the room of one transit state, how far (m) any robot
+    point may move from there and stay free in that world (its exact clearance less the
+    inflation); the robot motion per unit joint displacement (displacement_bounds, no inflation)
+    and the checks' step."""
+
+    states_free: Callable[[str, np.ndarray], bool]
+    transit_room: Callable[[np.ndarray], float]
+    radii: np.ndarray  # (6,) m/rad
+    max_step: float  # rad, reduced 2-norm
+
+
+def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
+              tools: ToolExpressions, checks: OptimiserChecks) -> TimedMotion:
+    """The optimised law if it is quicker than `timed` and passes every check, else `timed`."""
+    best = timed
+    for tube in (False, True):
+        law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube)
+        verdict = _verdict(robot, cell, subspace, motion, law, checks)
+        if verdict == "ok" and law.duration < best.duration - 1e-9:
+            return law
+        if verdict != "collides":
+            break  # the tube only answers a collision
+    return best
+
+
+def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
+    retreat, transit, approach = cell.optimiser.knots
+    return ([("retreat", retreat)] if motion.retreat is not None else []) + [("transit", transit)] + (
+        [("approach", approach)] if motion.approach is not None else [])
+
+
+def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
+           tools: ToolExpressions, checks: OptimiserChecks, tube: bool) -> TimedMotion:
+    phases = _phases(cell, motion)
+    counts = [count for _, count in phases]
+    n, dof = sum(counts), len(FREE_JOINTS)
+    program = _Program()
+    durations = program.variable("T", (len(phases), 1), lower=_SHORTEST_PHASE_S)
+    x, v, a = (program.variable(name, (dof, n + 1)) for name in ("X", "V", "A"))
+    u = program.variable("U", (dof, n))
+    aim, free = cell.optimiser.aim, list(FREE_JOINTS)
+    velocity, acceleration, jerk = (limit * aim for limit in
+                                    (robot.velocity_limit, robot.acceleration_limit, robot.jerk_limit))
+    start, end = subspace.reduced(motion.start.q), subspace.reduced(motion.end.q)
+    program.bound(v, -velocity[free], velocity[free])
+    program.bound(a, -acceleration[free], acceleration[free])
+    program.bound(u, -jerk[free], jerk[free])
+    for column, rest in ((0, start), (n, end)):  # at rest at both ends
+        program.fix(x, column, None, rest)
+        program.fix(v, column, None, 0.0)
+        program.fix(a, column, None, 0.0)
+    # A5 = c - A2 - A3: its rates are minus the sum of A2's and A3's
+    for values, limit in ((v, velocity[4]), (a, acceleration[4]), (u, jerk[4])):
+        program.constrain(-(values[1, :] + values[2, :]), -limit, limit)
+    # the triple integrator, each phase's intervals of equal length
+    step = ca.repmat(ca.horzcat(*[ca.repmat(durations[i] / count, 1, count) for i, count in enumerate(counts)]), dof, 1)
+    x0, v0, a0 = x[:, :-1], v[:, :-1], a[:, :-1]
+    program.constrain(x[:, 1:] - (x0 + step * v0 + step**2 / 2 * a0 + step**3 / 6 * u), 0.0, 0.0)
+    program.constrain(v[:, 1:] - (v0 + step * a0 + step**2 / 2 * u), 0.0, 0.0)
+    program.constrain(a[:, 1:] - (a0 + step * u), 0.0, 0.0)
+    knots = list(range(n + 1)) if motion.held is not None else (
+        list(range(n - ARRIVAL_SAMPLES, n + 1)) if motion.end.kind == "grasp" else [])
+    if knots:
+        limit_acceleration = (cell.motion.box_acceleration_max * aim) ** 2
+        limit_jerk = (cell.motion.box_jerk_max * aim) ** 2
+        box = tools.acceleration.map(len(knots))(x[:, knots], v[:, knots], a[:, knots])
+        program.constrain(ca.sum1(box**2), -math.inf, limit_acceleration)
+        # the jerk changes at a knot: bounded with the interval before it and the one after
+        for at, interval in (([k for k in knots if k > 0], -1), ([k for k in knots if k < n], 0)):
+            box_jerk = tools.jerk.map(len(at))(x[:, at], v[:, at], a[:, at], u[:, [k + interval for k in at]])
+            program.constrain(ca.sum1(box_jerk**2), -math.inf, limit_jerk)
+    length = cell.motion.approach_length + _LINE_EXTRA_M
+    for kind, line_knots, rest_q, rest_x in (("retreat", list(range(0, counts[0] + 1)), motion.start.q, start),
+                                             ("approach", list(range(n - counts[-1], n + 1)), motion.end.q, end)):
+        if getattr(motion, kind) is None:
+            continue
+        rest = tool_positions(robot, rest_q[None])[0]
+        tip = tools.position.map(len(line_knots))(x[:, line_knots])
+        where = np.repeat(rest[:2, None], len(line_knots), axis=1)
+        program.constrain(tip[:2, :], where, where)
+        top = len(line_knots) - 1 if kind == "retreat" else 0
+        program.constrain(tip[2, top], rest[2] + length, math.inf)
+        for k in line_knots:
+            program.fix(x, k, 3, rest_x[3])
+    if tube:
+        _tube(program, cell, subspace, timed, checks, phases, x)
+    guess = _guess(cell, subspace, timed, phases)
+    for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
+        program.start(variable, np.array(guess[name]).T)
+    program.start(durations, np.array([[next(s[2] - s[1] for s in timed.spans if s[0] == kind)] for kind, _ in phases]))
+    shape = (tuple(phases), tuple(knots), tube, cell.optimiser.iterations)
+    solution = program.solve(ca.sum1(durations), cell.optimiser.iterations, tools.solvers, shape)
+    return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
+                    *(list(solution(value).T) for value in (x, v, a, u)))
+
+
+def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMotion, checks: OptimiserChecks,
+          phases: list[tuple[str, int]], x: ca.MX) -> None:
+    """Each inner transit knot within the room (less a margin) of the law's state at the same
+    fraction of its transit, in robot motion: free at the knots in the check's world."""
+    radii = checks.radii
+    weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[5]])  # A5 moves with A2 + A3
+    _, t0, t1 = next(s for s in timed.spans if s[0] == "transit")
+    first = phases[0][1] if phases[0][0] == "retreat" else 0
+    count = next(c for kind, c in phases if kind == "transit")
+    times = np.arange(len(timed.positions)) * cell.motion.sample_period
+    at = t0 + (t1 - t0) * np.arange(1, count) / count
+    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, count - 1)
+    room = np.array([checks.transit_room(subspace.full(c)) for c in centres.T])
+    room = np.maximum(room - cell.optimiser.tube_margin, 0.0)
+    slack = program.variable("S", centres.shape, lower=0.0)
+    inner = x[:, first + 1:first + count]
+    program.constrain(slack - inner, -centres, math.inf)  # slack >= |x - centre|, the centres in the bounds
+    program.constrain(slack + inner, centres, math.inf)
+    program.constrain(ca.DM(weights).T @ slack, -math.inf, room)
+
+
+def _guess(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list[tuple[str, int]]) -> dict:
+    """The timing's law at the knots: each phase's knots evenly over its span."""
+    spans = {kind: (t0, t1) for kind, t0, t1 in timed.spans}
+    knot_times = [spans[phases[0][0]][0]]
+    for kind, count in phases:
+        knot_times += list(np.linspace(*spans[kind], count + 1)[1:])
+    knot_times = np.array(knot_times)
+    times = np.arange(len(timed.positions)) * cell.motion.sample_period
+
+    def at(values: np.ndarray) -> list[np.ndarray]:
+        reduced = subspace.reduced_many(values)
+        return list(np.column_stack([np.interp(knot_times, times, reduced[:, j]) for j in range(reduced.shape[1])]))
+
+    a = at(timed.accelerations)
+    steps = np.diff(knot_times)
+    u = [(a[k + 1] - a[k]) / max(steps[k], 1e-9) for k in range(len(steps))]
+    return {"x": at(timed.positions), "v": at(timed.velocities), "a": a, "u": u}
+
+
+def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list[tuple[str, int]],
+             durations: list[float], x: list, v: list, a: list, u: list) -> TimedMotion:
+    """The program's law sampled every period: exact, the jerk is constant over each interval."""
+    steps = np.concatenate([np.full(count, duration / count) for (_, count), duration in zip(phases, durations)])
+    starts = np.concatenate([[0.0], np.cumsum(steps)])
+    total = float(starts[-1])
+    period = cell.motion.sample_period
+    times = np.arange(int(math.ceil(total / period - 1e-9)) + 1) * period
+    index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(steps) - 1)
+    d = np.minimum(times, total)[:, None] - starts[index][:, None]
+    x, v, a, u = np.array(x), np.array(v), np.array(a), np.array(u)
+    q = x[index] + d * v[index] + d**2 / 2 * a[index] + d**3 / 6 * u[index]
+    qd = v[index] + d * a[index] + d**2 / 2 * u[index]
+    qdd = a[index] + d * u[index]
+    past = times >= total
+    q[past], qd[past], qdd[past] = x[-1], 0.0, 0.0
+    spans, clock = [], 0.0
+    for (kind, _), duration in zip(phases, durations):
+        spans.append((kind, clock, clock + duration))
+        clock += duration
+    return replace(timed, positions=subspace.full_many(q), velocities=subspace.full_rates(qd),
+                   accelerations=subspace.full_rates(qdd), spans=tuple(spans), duration=total, peak_ratios={},
+                   optimised=True)
+
+
+def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, law: TimedMotion,
+             checks: OptimiserChecks) -> str:
+    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"."""
+    ratios = motion_ratios(robot, cell, law.positions, motion)
+    if max(float(np.max(values)) for values in ratios.values()) > 1.0:
+        return "limits"
+    period = cell.motion.sample_period
+    for kind, t0, t1 in law.spans:
+        first, last = int(math.floor(t0 / period)), min(len(law.positions) - 1, int(math.ceil(t1 / period)))
+        states = law.positions[first:last + 1]
+        if kind != "transit":
+            rest = motion.start.q if kind == "retreat" else motion.end.q
+            off = tool_positions(robot, states)[:, :2] - tool_positions(robot, rest[None])[0, :2]
+            if float(np.max(np.linalg.norm(off, axis=1))) > _LINE_XY_M:
+                return "limits"
+        dense = subspace.full_many(subdivided(subspace.reduced_many(states), checks.max_step))
+        if not checks.states_free(kind, dense):
+            return "collides"
+    return "ok"
+
+
+class _Program:
+    """A nonlinear program over matrix variables with bounds and starts, and constraints with
+    bounds; solved by IPOPT from the starts."""
+
+    def __init__(self) -> None:
+        self._variables: list[ca.MX] = []
+        self._lower: list[np.ndarray] = []
+        self._upper: list[np.ndarray] = []
+        self._start: list[np.ndarray] = []
+        self._constraints: list[ca.MX] = []
+        self._low: list[np.ndarray] = []
+        self._high: list[np.ndarray] = []
+
+    def variable(self, name: str, shape: tuple[int, int], lower: float = -math.inf) -> ca.MX:
+        symbol = ca.MX.sym(name, *shape)
+        self._variables.append(symbol)
+        self._lower.append(np.full(shape, lower))
+        self._upper.append(np.full(shape, math.inf))
+        self._start.append(np.zeros(shape))
+        return symbol
+
+    def _index(self, symbol: ca.MX) -> int:
+        return next(i for i, s in enumerate(self._variables) if s is symbol)
+
+    def bound(self, symbol: ca.MX, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Row-wise bounds (one per row, every column)."""
+        i = self._index(symbol)
+        self._lower[i] = np.maximum(self._lower[i], np.asarray(lower)[:, None])
+        self._upper[i] = np.minimum(self._upper[i], np.asarray(upper)[:, None])
+
+    def fix(self, symbol: ca.MX, column: int, row: int | None, value) -> None:
+        i = self._index(symbol)
+        rows = slice(None) if row is None else row
+        self._lower[i][rows, column] = value
+        self._upper[i][rows, column] = value
+
+    def start(self, symbol: ca.MX, value: np.ndarray) -> None:
+        i = self._index(symbol)
+        self._start[i] = np.clip(np.asarray(value, dtype=float), self._lower[i], self._upper[i])
+
+    def constrain(self, expression: ca.MX, low, high) -> None:
+        flat = ca.vec(expression)
+        self._constraints.append(flat)
+        self._low.append(np.broadcast_to(np.ravel(low, order="F"), flat.shape[:1]) if np.size(low) > 1
+                         else np.full(flat.shape[0], float(low)))
+        self._high.append(np.broadcast_to(np.ravel(high, order="F"), flat.shape[:1]) if np.size(high) > 1
+                          else np.full(flat.shape[0], float(high)))
+
+    def solve(self, objective: ca.MX, iterations: int, solvers: dict, shape: tuple) -> Callable[[ca.MX], np.ndarray]:
+        """The values of the variables at IPOPT's last iterate (converged or not: the caller
+        checks the law itself). `solvers`: built ones by `shape`, which must fix every expression
+        (only bounds and starts may differ)."""
+        sizes = (sum(v.numel() for v in self._variables), sum(c.numel() for c in self._constraints))
+        if shape in solvers:
+            solver, built_sizes = solvers[shape]
+            if built_sizes != sizes:
+                raise AssertionError(f"a program of shape {shape} with other sizes: {sizes}, not {built_sizes}")
+        else:
+            solver = self._solver(objective, iterations)
+            solvers[shape] = (solver, sizes)
+
+        def flat(parts: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate([np.ravel(p, order="F") for p in parts])
+
+        result = solver(x0=flat(self._start), lbx=flat(self._lower), ubx=flat(self._upper),
+                        lbg=np.concatenate(self._low), ubg=np.concatenate(self._high))
+        values = np.array(result["x"]).ravel()
+        offsets = np.cumsum([0] + [v.numel() for v in self._variables])
+
+        def value(symbol: ca.MX) -> np.ndarray:
+            i = self._index(symbol)
+            return values[offsets[i]:offsets[i + 1]].reshape(self._variables[i].shape, order="F")
+
+        return value
+
+    def _solver(self, objective: ca.MX, iterations: int) -> ca.Function:
+        w = ca.vertcat(*(ca.vec(v) for v in self._variables))
+        # expanded to scalar expressions: seconds to build, but every iteration several times quicker
+        return ca.nlpsol("law", "ipopt", {"x": w, "f": objective, "g": ca.vertcat(*self._constraints)},
+                           {"print_time": False, "error_on_fail": False, "expand": True,
+                            "ipopt": {"print_level": 0, "max_iter": iterations, "tol": 1e-6, "sb": "yes",
+                                      "warm_start_init_point": "yes", "mu_init": 1e-5, "bound_push": 1e-8,
+                                      "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
+                                      "mu_strategy": "adaptive", "hessian_approximation": "limited-memory"}})

@@ -1,0 +1,131 @@
+"""The optimiser stage (timing/optimise.py): its symbolic tool point, and laws that keep every
+limit, stay collision-free and are kept only when quicker."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from palplan.cellfile import load_cell
+from palplan.cli import main
+from palplan.collision.fast import FastWorld
+from palplan.collision.shapes import link_primitives
+from palplan.errors import CellError
+from palplan.pipeline import _optimiser, plan
+from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
+from palplan.robot.kinematics import tool_positions
+from palplan.timing.optimise import optimised, symbolic_tool_position, tool_expressions
+from palplan.trajectory.assemble import assemble
+from palplan.validate.run import check_trajectory, validate_file
+from tests.conftest import DEFAULT_CELL
+
+casadi = pytest.importorskip("casadi")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6))
+def test_the_symbolic_tool_point_is_pinocchios(robot, fractions):
+    q = robot.lower + (np.array(fractions) + 1.0) / 2.0 * (robot.upper - robot.lower)
+    symbol = casadi.SX.sym("q", 6)
+    position = casadi.Function("p", [symbol], [symbolic_tool_position(robot, symbol)])
+    assert np.allclose(np.array(position(q)).ravel(), tool_positions(robot, q[None])[0], atol=1e-12)
+
+
+def test_the_tool_derivatives_match_finite_differences(robot, cell):
+    """p'' and p''' of the free joints' state against differences of the tool point along a cubic."""
+    subspace = level_subspace(cell, robot)
+    tools = tool_expressions(robot, subspace)
+    x0, v, a, u = np.array([0.4, -1.3, 1.6, 0.2]), np.array([0.8, -0.5, 0.9, 1.5]), \
+        np.array([3.0, 4.0, -6.0, 2.0]), np.array([40.0, -30.0, 70.0, 10.0])
+
+    def point(t: float) -> np.ndarray:
+        return np.array(tools.position(x0 + v * t + a * t**2 / 2 + u * t**3 / 6)).ravel()
+
+    h = 1e-3
+    samples = [point(k * h) for k in (-2, -1, 0, 1, 2)]
+    acceleration = (samples[3] - 2 * samples[2] + samples[1]) / h**2
+    jerk = (samples[4] - 2 * samples[3] + 2 * samples[1] - samples[0]) / (2 * h**3)
+    assert np.allclose(np.array(tools.acceleration(x0, v, a)).ravel(), acceleration, atol=1e-4)
+    assert np.allclose(np.array(tools.jerk(x0, v, a, u)).ravel(), jerk, atol=1e-2)
+
+
+@pytest.fixture(scope="module")
+def default_plan():
+    return plan(str(DEFAULT_CELL))
+
+
+def _stage(result):
+    cell, robot = result.cell, result.robot
+    subspace = level_subspace(cell, robot)
+    inflate = cell.motion.clearance_min + cell.planner.padding
+    world = FastWorld(cell, robot, inflate, result.tasks)
+    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
+    radii = displacement_bounds(robot, link_primitives(cell.robot.urdf_text, cell.robot.urdf_path), box_reach,
+                                cell.robot.tool_frame, inflate)
+    return subspace, _optimiser(robot, cell, subspace, result.tasks, world,
+                                cell.planner.check_step / reduced_step_factor(radii))
+
+
+def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_plan):
+    """Motion 3 (release box 1 -> grasp box 2): the law changes, ends at the same rest states,
+    and the whole trajectory with it passes the validator's checks."""
+    subspace, optimise = _stage(default_plan)
+    index = 2
+    motion, timed = default_plan.motions[index], default_plan.laws[index]
+    law = optimise(motion, timed)
+    assert law.optimised
+    assert law.duration < timed.duration - 0.01
+    assert np.allclose(law.positions[0], motion.start.q, atol=1e-9)
+    assert np.allclose(law.positions[-1], motion.end.q, atol=1e-9)
+    assert [s[0] for s in law.spans] == [s[0] for s in timed.spans]
+    laws = list(default_plan.laws)
+    laws[index] = law
+    cell = default_plan.cell
+    trajectory = assemble(default_plan.motions, laws, default_plan.tasks, cell.motion.sample_period,
+                          cell.motion.dwell)
+    assert trajectory.duration < default_plan.trajectory.duration - 0.01
+    failed = [c.line() for c in check_trajectory(default_plan.robot, cell, trajectory) if not c.ok]
+    assert not failed, failed
+
+
+def test_a_law_that_collides_is_not_kept(default_plan):
+    """Every state said to collide: the timing's law comes back, itself."""
+    cell, robot = default_plan.cell, default_plan.robot
+    subspace, _ = _stage(default_plan)
+    from palplan.timing.optimise import OptimiserChecks
+
+    blocked = OptimiserChecks(states_free=lambda kind, states: False, transit_room=lambda q: 1.0,
+                              radii=np.ones(6), max_step=0.01)
+    motion, timed = default_plan.motions[2], default_plan.laws[2]
+    tools = tool_expressions(robot, subspace)
+    assert optimised(robot, cell, subspace, motion, timed, tools, blocked) is timed
+    slower = replace(timed, duration=0.5)  # nothing the program finds is quicker than this
+    free = replace(blocked, states_free=lambda kind, states: True)
+    assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
+
+
+def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path, plan_json):
+    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise"]) == 0
+    optimised_json = json.loads((tmp_path / "default" / "trajectory.json").read_text())
+    assert optimised_json["summary"]["duration_s"] < plan_json["summary"]["duration_s"] - 0.3
+    for name in ("trajectory.csv", "trajectory.json"):
+        report = validate_file(str(tmp_path / "default" / name), str(DEFAULT_CELL))
+        assert report.ok, [c.line() for c in report.checks if not c.ok]
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("optimiser.knots", [12, 60], "3 integers"),
+    ("optimiser.knots", [12, 1, 12], "3 integers"),
+    ("optimiser.aim", 1.2, "optimiser.aim"),
+    ("optimiser.enabled", "yes", "true or false"),
+    ("optimiser.iterations", 0, "at least 1"),
+])
+def test_bad_optimiser_settings_are_named(field, value, words):
+    with pytest.raises(CellError) as error:
+        load_cell(DEFAULT_CELL, {field: value})
+    assert field in str(error.value) and words in str(error.value)
