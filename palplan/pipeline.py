@@ -100,6 +100,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
         transit = SceneChecker(exact, motion.scenes["transit"], tasks)
         checks = OptimiserChecks(
             states_free=lambda kind, states: world.path_checker(motion.scenes[kind]).states_free(states),
+            state_free=lambda kind, q: world.path_checker(motion.scenes[kind]).valid(q),
             transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
             radii=radii, max_step=max_step)
         return optimised(robot, cell, subspace, motion, timed, tools, checks)

@@ -99,13 +99,14 @@ def test_a_law_that_collides_is_not_kept(default_plan):
     subspace, _ = _stage(default_plan)
     from palplan.timing.optimise import OptimiserChecks
 
-    blocked = OptimiserChecks(states_free=lambda kind, states: False, transit_room=lambda q: 1.0,
+    blocked = OptimiserChecks(states_free=lambda kind, states: False, state_free=lambda kind, q: False,
+                              transit_room=lambda q: 1.0,
                               radii=np.ones(6), max_step=0.01)
     motion, timed = default_plan.motions[2], default_plan.laws[2]
     tools = tool_expressions(robot, subspace)
     assert optimised(robot, cell, subspace, motion, timed, tools, blocked) is timed
     slower = replace(timed, duration=0.5)  # nothing the program finds is quicker than this
-    free = replace(blocked, states_free=lambda kind, states: True)
+    free = replace(blocked, states_free=lambda kind, states: True, state_free=lambda kind, q: True)
     assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
 
 

@@ -218,7 +218,9 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
     return OptimiserSettings(enabled=reader.boolean("optimiser.enabled"), knots=(knots[0], knots[1], knots[2]),
                              aim=reader.number("optimiser.aim", positive=True, max_value=1.0),
                              iterations=reader.integer("optimiser.iterations", min_value=1),
-                             tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0))
+                             tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),
+                             tube_window_knots=reader.integer("optimiser.tube_window_knots", min_value=1),
+                             tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0))
 
 
 def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None:

@@ -114,7 +114,9 @@ class OptimiserSettings:
     knots: tuple[int, int, int]  # intervals of the retreat, the transit and the approach
     aim: float  # fraction of every limit the program aims at
     iterations: int  # IPOPT's iterations at most, per program
-    tube_margin: float  # m: kept from the spec's clearance inside the tube around the timing's law
+    tube_margin: float  # m: kept from the room inside the tube around the timing's law
+    tube_window_knots: int  # the tube around the collisions: the knots this near one
+    tube_rounds: int  # programs solved again, each with the tube around its predecessor's collisions too
 
 
 @dataclass(frozen=True)

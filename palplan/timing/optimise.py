@@ -112,6 +112,7 @@ class OptimiserChecks:
     and the checks' step."""
 
     states_free: Callable[[str, np.ndarray], bool]
+    state_free: Callable[[str, np.ndarray], bool]  # one state, in the same world
     transit_room: Callable[[np.ndarray], float]
     radii: np.ndarray  # (6,) m/rad
     max_step: float  # rad, reduced 2-norm
@@ -119,16 +120,25 @@ class OptimiserChecks:
 
 def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
               tools: ToolExpressions, checks: OptimiserChecks) -> TimedMotion:
-    """The optimised law if it is quicker than `timed` and passes every check, else `timed`."""
-    best = timed
-    for tube in (False, True):
+    """The optimised law if it is quicker than `timed` and passes every check, else `timed`.
+    Where the program's law collides in the transit, it is solved again with the knots within
+    optimiser.tube_window_knots of each collision held in the tube, those of earlier rounds too,
+    for up to optimiser.tube_rounds rounds."""
+    count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
+    tube: tuple[int, ...] = ()
+    for _ in range(1 + cell.optimiser.tube_rounds):
         law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube)
-        verdict = _verdict(robot, cell, subspace, motion, law, checks)
-        if verdict == "ok" and law.duration < best.duration - 1e-9:
-            return law
-        if verdict != "collides":
-            break  # the tube only answers a collision
-    return best
+        verdict, where = _verdict(robot, cell, subspace, motion, law, checks)
+        if verdict == "ok":
+            return law if law.duration < timed.duration - 1e-9 else timed
+        if verdict != "collides" or len(where) == 0:
+            return timed  # the tube only answers a collision in the transit
+        window = cell.optimiser.tube_window_knots / count
+        wider = tuple(sorted(set(tube) | {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}))
+        if wider == tube:
+            return timed  # it collides between the knots already held
+        tube = wider
+    return timed
 
 
 def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
@@ -138,7 +148,8 @@ def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
 
 
 def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
-           tools: ToolExpressions, checks: OptimiserChecks, tube: bool) -> TimedMotion:
+           tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...]) -> TimedMotion:
+    """The program's law; `tube`: the inner transit knots (1 .. count - 1) held in the tube."""
     phases = _phases(cell, motion)
     counts = [count for _, count in phases]
     n, dof = sum(counts), len(FREE_JOINTS)
@@ -191,33 +202,35 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         for k in line_knots:
             program.fix(x, k, 3, rest_x[3])
     if tube:
-        _tube(program, cell, subspace, timed, checks, phases, x)
+        _tube(program, cell, subspace, timed, checks, phases, x, tube)
     guess = _guess(cell, subspace, timed, phases)
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
         program.start(variable, np.array(guess[name]).T)
     program.start(durations, np.array([[next(s[2] - s[1] for s in timed.spans if s[0] == kind)] for kind, _ in phases]))
-    shape = (tuple(phases), tuple(knots), tube, cell.optimiser.iterations)
+    shape = (tuple(phases), tuple(knots), tube, cell.optimiser.iterations)  # every expression's make
     solution = program.solve(ca.sum1(durations), cell.optimiser.iterations, tools.solvers, shape)
     return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
                     *(list(solution(value).T) for value in (x, v, a, u)))
 
 
 def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMotion, checks: OptimiserChecks,
-          phases: list[tuple[str, int]], x: ca.MX) -> None:
-    """Each inner transit knot within the room (less a margin) of the law's state at the same
-    fraction of its transit, in robot motion: free at the knots in the check's world."""
+          phases: list[tuple[str, int]], x: ca.MX, knots: tuple[int, ...]) -> None:
+    """Each of these inner transit knots within the room (less a margin) of the law's state at
+    the same fraction of its transit, in robot motion: free at those knots in the check's world."""
     radii = checks.radii
     weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[5]])  # A5 moves with A2 + A3
     _, t0, t1 = next(s for s in timed.spans if s[0] == "transit")
     first = phases[0][1] if phases[0][0] == "retreat" else 0
     count = next(c for kind, c in phases if kind == "transit")
     times = np.arange(len(timed.positions)) * cell.motion.sample_period
-    at = t0 + (t1 - t0) * np.arange(1, count) / count
-    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, count - 1)
+    at = t0 + (t1 - t0) * np.array(knots) / count
+    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, knots)
     room = np.array([checks.transit_room(subspace.full(c)) for c in centres.T])
-    room = np.maximum(room - cell.optimiser.tube_margin, 0.0)
+    # at least the margin itself: where the law runs at the edge of the world a knot held to it
+    # exactly makes the program infeasible (the check of the law, not the tube, is the guarantee)
+    room = np.maximum(room - cell.optimiser.tube_margin, cell.optimiser.tube_margin)
     slack = program.variable("S", centres.shape, lower=0.0)
-    inner = x[:, first + 1:first + count]
+    inner = x[:, [first + i for i in knots]]
     program.constrain(slack - inner, -centres, math.inf)  # slack >= |x - centre|, the centres in the bounds
     program.constrain(slack + inner, centres, math.inf)
     program.constrain(ca.DM(weights).T @ slack, -math.inf, room)
@@ -268,11 +281,13 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
 
 
 def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, law: TimedMotion,
-             checks: OptimiserChecks) -> str:
-    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"."""
+             checks: OptimiserChecks) -> tuple[str, np.ndarray]:
+    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"; and
+    where it collides in the transit (fractions of its duration; none elsewhere)."""
+    none = np.zeros(0)
     ratios = motion_ratios(robot, cell, law.positions, motion)
     if max(float(np.max(values)) for values in ratios.values()) > 1.0:
-        return "limits"
+        return "limits", none
     period = cell.motion.sample_period
     for kind, t0, t1 in law.spans:
         first, last = int(math.floor(t0 / period)), min(len(law.positions) - 1, int(math.ceil(t1 / period)))
@@ -281,11 +296,17 @@ def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Mot
             rest = motion.start.q if kind == "retreat" else motion.end.q
             off = tool_positions(robot, states)[:, :2] - tool_positions(robot, rest[None])[0, :2]
             if float(np.max(np.linalg.norm(off, axis=1))) > _LINE_XY_M:
-                return "limits"
-        dense = subspace.full_many(subdivided(subspace.reduced_many(states), checks.max_step))
-        if not checks.states_free(kind, dense):
-            return "collides"
-    return "ok"
+                return "limits", none
+        reduced = subspace.reduced_many(states)
+        if checks.states_free(kind, subspace.full_many(subdivided(reduced, checks.max_step))):
+            continue
+        if kind != "transit":
+            return "collides", none
+        hits = [k for k in range(len(reduced) - 1)
+                if not all(checks.state_free(kind, q)
+                           for q in subspace.full_many(subdivided(reduced[k:k + 2], checks.max_step)))]
+        return "collides", ((first + np.array(hits)) * period - t0) / (t1 - t0)
+    return "ok", none
 
 
 class _Program:
