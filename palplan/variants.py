@@ -39,7 +39,10 @@ def load_variants(path: str | Path) -> tuple[Path, list[tuple[str, dict[str, Any
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="palplan-variants")
     parser.add_argument("file", nargs="?", default="cell/variants.toml", help="the variants file")
+    parser.add_argument("--optimise", action="store_true",
+                        help="with the cell's optimiser on (palplan plan --optimise)")
     args = parser.parse_args(argv)
+    extra = {"optimiser.enabled": True} if args.optimise else {}
     try:
         base, variants = load_variants(args.file)
     except CellError as exc:
@@ -49,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, edits in [("the base cell", {}), *variants]:
         began = time.perf_counter()
         try:
-            duration = plan(str(base), edits=edits).trajectory.duration
+            duration = plan(str(base), edits=edits | extra).trajectory.duration
         except PalplanError as exc:
             failed += 1
             print(f"  {name:55s} FAILED: {str(exc).splitlines()[0]}")

@@ -83,6 +83,8 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
     assert np.allclose(law.positions[0], motion.start.q, atol=1e-9)
     assert np.allclose(law.positions[-1], motion.end.q, atol=1e-9)
     assert [s[0] for s in law.spans] == [s[0] for s in timed.spans]
+    again = optimise(motion, timed)  # the solver built for the first, reused: the same samples
+    assert np.array_equal(again.positions, law.positions)
     laws = list(default_plan.laws)
     laws[index] = law
     cell = default_plan.cell

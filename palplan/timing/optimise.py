@@ -44,6 +44,7 @@ from palplan.types import MotionPath
 _LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
 _LINE_XY_M = 2e-4  # the samples of a line this near the vertical through the rest (the validator allows 0.5 mm)
 _SHORTEST_PHASE_S = 0.05
+_FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
 
 @dataclass(frozen=True)
@@ -201,13 +202,12 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         program.constrain(tip[2, top], rest[2] + length, math.inf)
         for k in line_knots:
             program.fix(x, k, 3, rest_x[3])
-    if tube:
-        _tube(program, cell, subspace, timed, checks, phases, x, tube)
+    _tube(program, cell, subspace, timed, checks, phases, x, tube)
     guess = _guess(cell, subspace, timed, phases)
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
         program.start(variable, np.array(guess[name]).T)
     program.start(durations, np.array([[next(s[2] - s[1] for s in timed.spans if s[0] == kind)] for kind, _ in phases]))
-    shape = (tuple(phases), tuple(knots), tube, cell.optimiser.iterations)  # every expression's make
+    shape = (tuple(phases), tuple(knots), cell.optimiser.iterations)  # what makes every expression
     solution = program.solve(ca.sum1(durations), cell.optimiser.iterations, tools.solvers, shape)
     return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
                     *(list(solution(value).T) for value in (x, v, a, u)))
@@ -216,21 +216,29 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
 def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMotion, checks: OptimiserChecks,
           phases: list[tuple[str, int]], x: ca.MX, knots: tuple[int, ...]) -> None:
     """Each of these inner transit knots within the room (less a margin) of the law's state at
-    the same fraction of its transit, in robot motion: free at those knots in the check's world."""
+    the same fraction of its transit, in robot motion: free at those knots in the check's world.
+    The rows are there for every inner knot, unbounded for the others, so that every round (and
+    every motion of the same shape) is one program with other bounds."""
     radii = checks.radii
     weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[5]])  # A5 moves with A2 + A3
     _, t0, t1 = next(s for s in timed.spans if s[0] == "transit")
     first = phases[0][1] if phases[0][0] == "retreat" else 0
     count = next(c for kind, c in phases if kind == "transit")
     times = np.arange(len(timed.positions)) * cell.motion.sample_period
-    at = t0 + (t1 - t0) * np.array(knots) / count
-    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, knots)
-    room = np.array([checks.transit_room(subspace.full(c)) for c in centres.T])
+    at = t0 + (t1 - t0) * np.arange(1, count) / count
+    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, count - 1)
+    room = np.full(count - 1, math.inf)
+    for i in knots:
+        room[i - 1] = checks.transit_room(subspace.full(centres[:, i - 1]))
     # at least the margin itself: where the law runs at the edge of the world a knot held to it
     # exactly makes the program infeasible (the check of the law, not the tube, is the guarantee)
     room = np.maximum(room - cell.optimiser.tube_margin, cell.optimiser.tube_margin)
     slack = program.variable("S", centres.shape, lower=0.0)
-    inner = x[:, [first + i for i in knots]]
+    for i in range(1, count):
+        if i not in knots:  # held far beyond any joint's range: rows that never bind (IPOPT drops fixed variables)
+            program.fix(slack, i - 1, None, _FAR_RAD)
+    program.start(slack, np.zeros(centres.shape))
+    inner = x[:, first + 1:first + count]
     program.constrain(slack - inner, -centres, math.inf)  # slack >= |x - centre|, the centres in the bounds
     program.constrain(slack + inner, centres, math.inf)
     program.constrain(ca.DM(weights).T @ slack, -math.inf, room)
