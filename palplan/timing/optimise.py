@@ -285,7 +285,7 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
         clock += duration
     return replace(timed, positions=subspace.full_many(q), velocities=subspace.full_rates(qd),
                    accelerations=subspace.full_rates(qdd), spans=tuple(spans), duration=total, peak_ratios={},
-                   optimised=True)
+                   clocked=False, optimised=True)
 
 
 def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, law: TimedMotion,
