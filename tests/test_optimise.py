@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
+import casadi
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -23,8 +24,6 @@ from palplan.timing.optimise import optimised, symbolic_tool_position, tool_expr
 from palplan.trajectory.assemble import assemble
 from palplan.validate.run import check_trajectory, validate_file
 from tests.conftest import DEFAULT_CELL
-
-casadi = pytest.importorskip("casadi")
 
 
 @settings(max_examples=40, deadline=None)

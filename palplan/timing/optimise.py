@@ -13,12 +13,13 @@ minimised, with:
   on its line would sweep into the next stack), the line at least the spec's length plus 2 mm.
 Collisions are not in the program: the result is checked like any transit (the planner's
 inflated world, states no further apart than its step, each phase in its scene). Where it
-collides, the program is solved again inside a tube around the timing's law, each transit knot
-no further (in robot motion, displacement_bounds) from the law's state at the same fraction of
-the transit than that state's room in the check's world: collision-free at the knots by
-construction. The law is kept only if it is quicker and its samples pass the fit's own measures
-(every limit) and the checks; else the timing's law stays. The start is the timing's law, so the
-result is deterministic for a given cell.
+collides in the transit, the program is solved again with the transit knots near each collision
+held in a tube around the timing's law: each no further (in robot motion, displacement_bounds)
+from the law's state at the same fraction of the transit than that state's room in the check's
+world, less a margin; round after round, each adding the knots near its own collisions. The law
+is kept only if it is quicker and its samples pass the fit's own measures (every limit) and the
+checks; else the timing's law stays, so this stage can only shorten a plan. The start is the
+timing's law, and the same program from the same start gives the same law (a test solves one twice).
 
 The tool point is a CasADi expression of the joint placements and axes of the pinocchio model
 (pinocchio's own CasADi bindings are not in its PyPI wheels); a test holds it to pinocchio's FK.
