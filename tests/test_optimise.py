@@ -115,6 +115,8 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise"]) == 0
     optimised_json = json.loads((tmp_path / "default" / "trajectory.json").read_text())
     assert optimised_json["summary"]["duration_s"] < plan_json["summary"]["duration_s"] - 0.3
+    assert optimised_json["cell"]["edits"] == {"optimiser.enabled": True}  # the provenance: not the file as it is
+    assert plan_json["cell"]["edits"] == {}
     for name in ("trajectory.csv", "trajectory.json"):
         report = validate_file(str(tmp_path / "default" / name), str(DEFAULT_CELL))
         assert report.ok, [c.line() for c in report.checks if not c.ok]

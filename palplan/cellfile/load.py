@@ -204,7 +204,8 @@ def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
                 name=reader.string("cell.name"),
                 description=reader.string("cell.description") if reader.has("cell.description") else "",
                 robot=robot, obstacles=obstacles, box=box, pick=pick, pallet=pallet,
-                motion=motion, ik=ik, planner=planner, timing=timing, optimiser=_optimiser(reader))
+                motion=motion, ik=ik, planner=planner, timing=timing, optimiser=_optimiser(reader),
+                edits=tuple(sorted((edits or {}).items())))
     _check_consistency(reader, cell)
     return cell
 

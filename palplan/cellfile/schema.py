@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -135,6 +136,7 @@ class Cell:
     planner: PlannerSettings
     timing: TimingSettings
     optimiser: OptimiserSettings
+    edits: tuple[tuple[str, Any], ...] = ()  # fields set to other values than the file's (load_cell), sorted
 
     def obstacle(self, name: str) -> Obstacle:
         for obstacle in self.obstacles:

@@ -45,7 +45,8 @@ def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
         "palplan_version": version,
-        "cell": {"name": cell.name, "file": cell.path, "sha256": cell.sha256},
+        # the hash covers the edits too (e.g. --optimise sets optimiser.enabled), named beside it
+        "cell": {"name": cell.name, "file": cell.path, "sha256": cell.sha256, "edits": dict(cell.edits)},
         "planner_seed": cell.planner.seed,
         "joint_names": list(robot.joint_names),
         "units": {"time": "s", "position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2",

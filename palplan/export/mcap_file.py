@@ -191,6 +191,7 @@ def mcap_bytes(traj: Trajectory, cell: Cell, robot: RobotModel, tasks: list[BoxT
     options = MCAPWriteOptions(compression=MCAPCompression.Zstd)
     with open_mcap(buffer, allow_overwrite=True, context=context, writer_options=options) as writer:
         writer.write_metadata("palplan", {"cell": cell.name, "cell_file": cell.path, "cell_sha256": cell.sha256,
+                                          "cell_edits": json.dumps(dict(cell.edits)),
                                           "planner_seed": str(cell.planner.seed)})
         writer.write_metadata("limits", {
             "velocity_rad_s": json.dumps(robot.velocity_limit.round(9).tolist()),
