@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "written to out/<cell>-<N>-pallets/ when more than one")
     plan.add_argument("--optimise", action="store_true",
                       help="optimise each motion's law in joint space too (the cell's [optimiser], IPOPT): "
-                           "a shorter trajectory for 20-40x the planning time")
+                           "a shorter trajectory (about 6 %%) for 15-20x the planning time")
     _file_command(sub, "export-mcap", "write a Foxglove MCAP of a palplan trajectory",
                   "MCAP file (default: beside the trajectory, .mcap)")
     _file_command(sub, "plot", "write PNG plots of a trajectory", "folder for the PNG files", out_required=True)
