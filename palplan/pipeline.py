@@ -65,14 +65,13 @@ class _Stopwatch:
 
 
 def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionPath], world: FastWorld,
-                  max_step: float, tasks: list[BoxTask]) -> list[TimedMotion]:
-    """Each motion's time law, the unique ones shared with the other core; a repeated path has
-    the same time law as the first."""
+                  max_step: float, optimise: Callable[[MotionPath, TimedMotion], TimedMotion] | None
+                  ) -> list[TimedMotion]:
+    """Each motion's time law (then `optimise`d, if given), the unique ones shared with the other
+    core; a repeated path has the same time law as the first."""
     # the motions holding a box first: their laws take longest (the box's bounds), and the
     # shorter ones left for last keep both cores busy to the end
     unique = sorted((i for i, m in enumerate(motions) if m.reuses is None), key=lambda i: motions[i].held is None)
-
-    optimise = _optimiser(robot, cell, subspace, tasks, world, max_step) if cell.optimiser.enabled else None
 
     def time_one(index: int) -> TimedMotion:
         m = motions[index]
@@ -83,24 +82,22 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
     return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
 
 
-def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld,
-               max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
-    """The optimiser stage (timing/optimise.py) with what it checks against; made before the work
-    is shared, so the child inherits it."""
+def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld, inflate: float,
+               radii: np.ndarray, max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
+    """The optimiser stage (timing/optimise.py) with what it checks against: the planner's world
+    (inflated by `inflate`) and its step; radii: the displacement bounds without inflation. Made
+    before the work is shared, so the child inherits it."""
     from palplan.timing.optimise import OptimiserChecks, optimised, tool_expressions  # CasADi only when used
 
     tools = tool_expressions(robot, subspace)
     exact = CollisionWorld(cell, robot, 0.0)
-    inflate = cell.motion.clearance_min + cell.planner.padding  # the planner's world, as FastWorld was made
-    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
-    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0)
 
     def optimise(motion: MotionPath, timed: TimedMotion) -> TimedMotion:
         transit = SceneChecker(exact, motion.scenes["transit"], tasks)
+        checkers = {kind: world.path_checker(scene) for kind, scene in motion.scenes.items()}
         checks = OptimiserChecks(
-            states_free=lambda kind, states: world.path_checker(motion.scenes[kind]).states_free(states),
-            state_free=lambda kind, q: world.path_checker(motion.scenes[kind]).valid(q),
+            states_free=lambda kind, states: checkers[kind].states_free(states),
+            state_free=lambda kind, q: checkers[kind].valid(q),
             transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
             radii=radii, max_step=max_step)
         return optimised(robot, cell, subspace, motion, timed, tools, checks)
@@ -134,7 +131,10 @@ def plan(cell_path: str, pallets: int = 1,
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
-    timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, tasks)
+    optimise = _optimiser(robot, cell, subspace, tasks, world, inflate,
+                          displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0),
+                          max_step) if cell.optimiser.enabled else None
+    timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, optimise)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)
     if on_assembled is not None:

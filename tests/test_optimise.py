@@ -63,11 +63,12 @@ def _stage(result):
     subspace = level_subspace(cell, robot)
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = FastWorld(cell, robot, inflate, result.tasks)
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
     box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
-    radii = displacement_bounds(robot, link_primitives(cell.robot.urdf_text, cell.robot.urdf_path), box_reach,
-                                cell.robot.tool_frame, inflate)
-    return subspace, _optimiser(robot, cell, subspace, result.tasks, world,
-                                cell.planner.check_step / reduced_step_factor(radii))
+    step = cell.planner.check_step / reduced_step_factor(
+        displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate))
+    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0)
+    return subspace, _optimiser(robot, cell, subspace, result.tasks, world, inflate, radii, step)
 
 
 def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_plan):
