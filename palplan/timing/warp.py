@@ -208,6 +208,9 @@ def _solve(gain: np.ndarray, rows: sparse.csr_matrix, limits: np.ndarray, trust:
     # quicker in all, on the default cell's programs)
     solver.setOptionValue("presolve", "off")
     solver.setOptionValue("simplex_dual_edge_weight_strategy", 1)
+    # the rows are B-spline values times path rates, within a few orders of magnitude of one
+    # another: scaling them costs more than it saves (a third of the solver's time)
+    solver.setOptionValue("simplex_scale_strategy", 0)
     count = len(gain)
     solver.addVars(count, np.full(count, -highspy.kHighsInf), np.full(count, highspy.kHighsInf))
     solver.changeColsCost(count, np.arange(count, dtype=np.int32), gain)
