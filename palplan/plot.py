@@ -6,26 +6,31 @@ from __future__ import annotations
 import io
 import math
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from palplan.cellfile.schema import Cell  # noqa: E402
-from palplan.robot.kinematics import tool_poses  # noqa: E402
-from palplan.robot.model import RobotModel  # noqa: E402
-from palplan.types import Trajectory  # noqa: E402
-from palplan.validate.derivatives import fd_acceleration, fd_jerk  # noqa: E402
+from palplan.cellfile.schema import Cell
+from palplan.robot.kinematics import tool_poses
+from palplan.robot.model import RobotModel
+from palplan.types import Trajectory
+from palplan.validate.derivatives import fd_acceleration, fd_jerk
 
 SEGMENT_COLORS = {"retreat": "#4c9be8", "transit": "#f0a030", "approach": "#3cb371", "dwell": "#888888",
                   "held": "#f0a030", "free": "#cccccc"}
 
 
-def _png(figure) -> bytes:
+def _figure(figsize: tuple[float, float]) -> Figure:
+    # the Agg canvas itself, not pyplot: no figure manager to keep, nor pyplot to import
+    figure = Figure(figsize=figsize)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _png(figure: Figure) -> bytes:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=90, metadata={"Software": None})
-    plt.close(figure)
     return buffer.getvalue()
 
 
@@ -52,7 +57,8 @@ def _events(ax, traj: Trajectory) -> None:
 
 def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times: np.ndarray, lower: np.ndarray,
                   upper: np.ndarray, title: str, unit: str) -> bytes:
-    figure, axes = plt.subplots(3, 2, figsize=(13, 8), sharex=True)
+    figure = _figure((13, 8))
+    axes = figure.subplots(3, 2, sharex=True)
     for j, ax in enumerate(axes.flat):
         ax.plot(*_trace(times, values[:, j]), lw=1.0, color="#1f4e79")
         for bound in (lower[j], upper[j]):
@@ -79,7 +85,8 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
     tilt = np.degrees(np.arccos(np.clip(-poses[:, 2, 2], -1.0, 1.0)))  # tool z from straight down
     acc = np.linalg.norm(fd_acceleration(tips, h), axis=1)
     jerk = np.linalg.norm(fd_jerk(tips, h), axis=1)[1:]
-    figure, axes = plt.subplots(3, 1, figsize=(13, 8), sharex=True)
+    figure = _figure((13, 8))
+    axes = figure.subplots(3, 1, sharex=True)
     rows = ((tilt, math.degrees(cell.motion.tilt_max), "tilt (deg)"),
             (acc, cell.motion.box_acceleration_max, "acceleration (m/s^2)"),
             (jerk[: len(traj.times)], cell.motion.box_jerk_max, "jerk (m/s^3)"))
@@ -100,11 +107,12 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
 
 
 def _timeline_figure(traj: Trajectory, segments: list[tuple]) -> bytes:
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(13, 3.8), sharex=True, height_ratios=[1, 2])
+    figure = _figure((13, 3.8))
+    top, bottom = figure.subplots(2, 1, sharex=True, height_ratios=[1, 2])
     for kind, start, end, *_ in segments:
         top.barh(0, end - start, left=start, color=SEGMENT_COLORS.get(kind, "#999999"), edgecolor="none")
     kinds = [k for k in SEGMENT_COLORS if any(s[0] == k for s in segments)]
-    top.legend([plt.Rectangle((0, 0), 1, 1, color=SEGMENT_COLORS[k]) for k in kinds], kinds, loc="upper right",
+    top.legend([Rectangle((0, 0), 1, 1, color=SEGMENT_COLORS[k]) for k in kinds], kinds, loc="upper right",
                fontsize=8, ncol=len(kinds), bbox_to_anchor=(1.0, 1.6))
     top.set_yticks([])
     top.set_title(f"Cycle: {len([e for e in traj.events if e.kind == 'release'])} boxes in {traj.duration:.2f} s "
