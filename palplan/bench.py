@@ -12,6 +12,9 @@ import json
 import os
 import resource
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -116,6 +119,21 @@ def job_figures(cell: str, pallets: int, repeat: int, edits: dict | None = None)
     }
 
 
+def command_figures(cell: str, repeat: int, optimise: bool) -> dict:
+    """The wall time a user waits for: `palplan plan` in a fresh process, from the interpreter's
+    start (imports included) to its exit, every file written."""
+    walls = []
+    with tempfile.TemporaryDirectory(prefix="palplan-bench-") as out:
+        command = [sys.executable, "-m", "palplan", "plan", cell, "--out", out] + (["--optimise"] if optimise else [])
+        for _ in range(repeat):
+            began = time.perf_counter()
+            done = subprocess.run(command, capture_output=True, text=True)
+            walls.append(time.perf_counter() - began)
+            if done.returncode != 0:
+                raise RuntimeError(f"{' '.join(command)} failed ({done.returncode}):\n{done.stderr}")
+    return {"median": statistics.median(walls), "min": min(walls), "max": max(walls), "repetitions": repeat}
+
+
 def print_job(name: str, figures: dict) -> None:
     wall = figures["wall_s"]
     print(f"{name}: {figures['pallets']} pallet(s), {figures['boxes']} boxes, {figures['motions']} motions "
@@ -125,6 +143,10 @@ def print_job(name: str, figures: dict) -> None:
     upto = figures["wall_to_export_s"]
     print(f"  wall time to the checked, exported trajectory (all but the plots)  median {upto['median']:.2f} s "
           f"(min {upto['min']:.2f}, max {upto['max']:.2f})")
+    if "command_wall_s" in figures:
+        command = figures["command_wall_s"]
+        print(f"  the command, `palplan plan` in a fresh process (start-up, imports, files written)  median "
+              f"{command['median']:.2f} s (min {command['min']:.2f}, max {command['max']:.2f})")
     for stage, seconds in figures["stage_wall_s_median"].items():
         print(f"    {stage:18} {seconds:8.3f} s")
     print(f"    of planning: transit queries (straight, preferred, OMPL) {figures['transit_queries_s_median']:.3f} s"
@@ -161,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     edits = {"optimiser.enabled": True} if args.optimise else None
     figures = {"cell": args.cell, "optimiser": args.optimise, "default": job_figures(args.cell, 1, args.repeat, edits)}
+    figures["default"]["command_wall_s"] = command_figures(args.cell, args.repeat, args.optimise)
     print_job("default plan", figures["default"])
     if args.long_pallets > 0:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)

@@ -34,6 +34,9 @@ def _png(figure: Figure) -> bytes:
     return buffer.getvalue()
 
 
+# a title placed where matplotlib would place it (just above the axes: no ticks on top), rather
+# than found by measuring every tick label first (a quarter of a figure's drawing time)
+_TITLE_Y = 1.0
 _TRACE_POINTS = 4000  # a longer series is drawn as its min and max over as many bins (a few per pixel)
 
 
@@ -66,7 +69,7 @@ def _joint_figure(traj: Trajectory, robot: RobotModel, values: np.ndarray, times
         peak = float(np.max(np.abs(values[:, j])))
         span = max(abs(lower[j]), abs(upper[j]))
         ax.set_title(f"A{j + 1} ({robot.joint_names[j]}): peak {peak:.3g} {unit}, "
-                     f"{100 * peak / span:.0f} % of limit", fontsize=9)
+                     f"{100 * peak / span:.0f} % of limit", fontsize=9, y=_TITLE_Y)
         ax.set_ylabel(unit)
         _events(ax, traj)
         ax.grid(alpha=0.3)
@@ -95,7 +98,7 @@ def _box_figure(traj: Trajectory, robot: RobotModel, cell: Cell) -> bytes:
         ax.plot(*_trace(traj.times, np.where(held, np.nan, values)), lw=0.8, color="#bbbbbb", label="no box")
         ax.axhline(limit, color="#d9534f", ls="--", lw=1.0, label="limit while held")
         peak = float(np.max(np.where(held, values, 0.0)))
-        ax.set_title(f"box {label}: peak while held {peak:.4g} (limit {limit:g})", fontsize=9)
+        ax.set_title(f"box {label}: peak while held {peak:.4g} (limit {limit:g})", fontsize=9, y=_TITLE_Y)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         _events(ax, traj)
