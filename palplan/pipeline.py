@@ -125,14 +125,13 @@ def plan(cell_path: str, pallets: int = 1,
     states = watch.run("ik", rest_states, cell, robot, subspace, tasks)
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = watch.run("collision world", FastWorld, cell, robot, inflate, tasks)
-    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate)
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
     optimise = _optimiser(robot, cell, subspace, tasks, world, inflate,
-                          displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0),
+                          displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0),
                           max_step) if cell.optimiser.enabled else None
     timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, optimise)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,

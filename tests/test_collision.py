@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from palplan.cellfile.pattern import box_tasks
 from palplan.collision.check import SceneChecker
-from palplan.collision.world import CollisionWorld, Scene
+from palplan.collision.world import CollisionWorld, Scene, box_in_tool_frame
 from palplan.robot.kinematics import tool_pose
 
 
@@ -115,3 +117,18 @@ def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
     coarse = _Distance(fine.obstacles, 0.3 + 2 * 0.01)
     assert not states_free(states, fine, coarse, 2)
     assert fine.calls + coarse.calls <= count // _SCREEN + 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.05, 1.0), min_size=3, max_size=3))
+def test_a_held_boxs_reach_from_the_tool_bounds_every_corner(cell, sizes):
+    """BoxSpec.reach_from_tool (what the displacement bounds take for the held box) is at least the
+    distance of each of the box's corners from the tool frame, the box placed as it is held."""
+    size = np.array(sizes)
+    cell = replace(cell, box=replace(cell.box, size=size))
+    pose = box_in_tool_frame(cell)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    corners = (pose[:3, :3] @ (signs * size / 2.0).T).T + pose[:3, 3]
+    farthest = float(np.max(np.linalg.norm(corners, axis=1)))
+    assert farthest <= cell.box.reach_from_tool + 1e-12
+    assert farthest >= 0.7 * cell.box.reach_from_tool  # a bound, not a loose one

@@ -64,10 +64,9 @@ def _stage(result):
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = FastWorld(cell, robot, inflate, result.tasks)
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    box_reach = float(np.linalg.norm(cell.box.size) / 2.0 + cell.box.size[2] / 2.0)
     step = cell.planner.check_step / reduced_step_factor(
-        displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, inflate))
-    radii = displacement_bounds(robot, prims, box_reach, cell.robot.tool_frame, 0.0)
+        displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate))
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
     return subspace, _optimiser(robot, cell, subspace, result.tasks, world, inflate, radii, step)
 
 

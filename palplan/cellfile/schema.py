@@ -39,6 +39,13 @@ class BoxSpec:
     mass: float
     symmetric_yaw: bool
 
+    @property
+    def reach_from_tool(self) -> float:
+        """How far a point of a held box can be from the tool frame (m): the box hangs from its top
+        face's centre, so its centre is half its height below and a corner half its diagonal
+        further."""
+        return float(np.linalg.norm(self.size) / 2.0 + self.size[2] / 2.0)
+
 
 @dataclass(frozen=True)
 class PickSpec:

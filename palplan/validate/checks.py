@@ -230,8 +230,7 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
         if key not in seen:
             seen.add(key)
             unique.append((seg.scene, k0, k1))
-    radii = displacement_bounds(robot, worlds.boolean.link_prims, float(np.linalg.norm(cell.box.size) / 2.0)
-                                + float(cell.box.size[2] / 2.0), cell.robot.tool_frame, 0.0)
+    radii = displacement_bounds(robot, worlds.boolean.link_prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
 
     def one(segment: tuple[Scene, int, int]) -> tuple[float, str]:
         scene, k0, k1 = segment
