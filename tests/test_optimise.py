@@ -58,8 +58,9 @@ def default_plan():
     return plan(str(DEFAULT_CELL))
 
 
-def _stage(result):
-    cell, robot = result.cell, result.robot
+def _stage(result, robot=None):
+    """The optimiser stage as plan() makes it for this plan (its robot, or `robot`)."""
+    cell, robot = result.cell, robot or result.robot
     subspace = level_subspace(cell, robot)
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = FastWorld(cell, robot, inflate, result.tasks)
@@ -109,6 +110,24 @@ def test_a_law_that_collides_is_not_kept(default_plan):
     slower = replace(timed, duration=0.5)  # nothing the program finds is quicker than this
     free = replace(blocked, states_free=lambda kind, states: True, state_free=lambda kind, q: True)
     assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
+
+
+def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
+    """Motion 5 (release box 2 -> grasp box 3): its optimised law bends A5 to 1.80 rad where the
+    timing's law stays under 1.64. With A5's range cut to 1.75 rad, the law is still optimised,
+    within the range at every sample."""
+    robot = default_plan.robot
+    index = 4
+    motion, timed = default_plan.motions[index], default_plan.laws[index]
+    assert float(np.max(timed.positions[:, 4])) < 1.65
+    upper = robot.upper.copy()
+    upper[4] = 1.75
+    narrowed = replace(robot, upper=upper)
+    _, optimise = _stage(default_plan, narrowed)
+    law = optimise(motion, timed)
+    assert float(np.max(law.positions[:, 4])) <= 1.75
+    assert np.all(law.positions >= narrowed.lower) and np.all(law.positions <= narrowed.upper)
+    assert law.optimised and law.duration < timed.duration  # still quicker, within the narrower range
 
 
 def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path, plan_json):

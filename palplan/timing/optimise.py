@@ -5,8 +5,9 @@ own path. This stage, when `optimiser.enabled`, lets the path itself change: the
 (A1, A2, A3, A6 of the level sub-space, so the box cannot tilt) as a jerk-controlled triple
 integrator over three phases, retreat, transit and approach, each of its own duration, the total
 minimised, with:
-- the joints' speed, acceleration and jerk (A5 = c - A2 - A3 too) within `aim` of their limits at
-  every knot, the jerk exactly (it is piecewise constant);
+- the joints' positions within their ranges, and their speed, acceleration and jerk within `aim`
+  of their limits, at every knot (A5 = c - A2 - A3 too), the jerk exactly (it is piecewise
+  constant);
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
 - on the lines, the tool straight above the rest pose and A6 still at every knot (a box turning
@@ -163,6 +164,8 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     velocity, acceleration, jerk = (limit * aim for limit in
                                     (robot.velocity_limit, robot.acceleration_limit, robot.jerk_limit))
     start, end = subspace.reduced(motion.start.q), subspace.reduced(motion.end.q)
+    # the joints' ranges at the knots; the samples between them are measured by the verdict
+    program.bound(x, robot.lower[free], robot.upper[free])
     program.bound(v, -velocity[free], velocity[free])
     program.bound(a, -acceleration[free], acceleration[free])
     program.bound(u, -jerk[free], jerk[free])
@@ -170,7 +173,8 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         program.fix(x, column, None, rest)
         program.fix(v, column, None, 0.0)
         program.fix(a, column, None, 0.0)
-    # A5 = c - A2 - A3: its rates are minus the sum of A2's and A3's
+    # A5 = c - A2 - A3 within its range; its rates are minus the sum of A2's and A3's
+    program.constrain(subspace.pitch_sum - x[1, :] - x[2, :], robot.lower[4], robot.upper[4])
     for values, limit in ((v, velocity[4]), (a, acceleration[4]), (u, jerk[4])):
         program.constrain(-(values[1, :] + values[2, :]), -limit, limit)
     # the triple integrator, each phase's intervals of equal length
@@ -294,6 +298,8 @@ def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Mot
     """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"; and
     where it collides in the transit (fractions of its duration; none elsewhere)."""
     none = np.zeros(0)
+    if np.any(law.positions < robot.lower) or np.any(law.positions > robot.upper):
+        return "limits", none  # between the knots, where the program does not look
     ratios = motion_ratios(robot, cell, law.positions, motion)
     if max(float(np.max(values)) for values in ratios.values()) > 1.0:
         return "limits", none
