@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,6 +16,7 @@ from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
 from palplan.collision.world import CollisionWorld, resting_box_conflicts
+from palplan.collision.wrist import wrist_clearance
 from palplan.errors import CellError, PlanningError
 from palplan.parallel import SharedWork
 from palplan.planning.motions import motion_paths, rest_lines, rest_states
@@ -82,6 +84,12 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
     return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
 
 
+# the wrist's clearance from the forearm tabulated this finely (its slope, a few cm per rad, makes
+# a grid step worth about a millimetre: within the tube's margin), over these values of A6
+_WRIST_A5_STEP_RAD = math.radians(0.5)
+_WRIST_A6_COUNT = 8
+
+
 def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld, inflate: float,
                radii: np.ndarray, max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
     """The optimiser stage (timing/optimise.py) with what it checks against: the planner's world
@@ -91,6 +99,8 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
 
     tools = tool_expressions(robot, subspace)
     exact = CollisionWorld(cell, robot, 0.0)
+    a5, distance = wrist_clearance(exact, _WRIST_A5_STEP_RAD, _WRIST_A6_COUNT)
+    wrist_room = (a5, distance - inflate)
 
     def optimise(motion: MotionPath, timed: TimedMotion) -> TimedMotion:
         transit = SceneChecker(exact, motion.scenes["transit"], tasks)
@@ -99,7 +109,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
             states_free=lambda kind, states: checkers[kind].states_free(states),
             state_free=lambda kind, q: checkers[kind].valid(q),
             transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
-            radii=radii, max_step=max_step)
+            radii=radii, max_step=max_step, wrist_room=wrist_room)
         return optimised(robot, cell, subspace, motion, timed, tools, checks)
 
     return optimise

@@ -5,12 +5,14 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from palplan.cellfile.pattern import box_tasks
 from palplan.collision.check import SceneChecker
 from palplan.collision.world import CollisionWorld, Scene, box_in_tool_frame
+from palplan.collision.wrist import clear_range, wrist_clearance
 from palplan.robot.kinematics import tool_pose
 
 
@@ -132,3 +134,45 @@ def test_a_held_boxs_reach_from_the_tool_bounds_every_corner(cell, sizes):
     farthest = float(np.max(np.linalg.norm(corners, axis=1)))
     assert farthest <= cell.box.reach_from_tool + 1e-12
     assert farthest >= 0.7 * cell.box.reach_from_tool  # a bound, not a loose one
+
+
+WRIST = {"link_5", "link_6", "gripper"}  # past A5
+FOREARM = {"link_3", "link_4"}  # on A3 and A4
+
+
+@pytest.fixture(scope="module")
+def wrist_table(robot, cell):
+    world = CollisionWorld(cell, robot, 0.0)
+    return world, wrist_clearance(world, np.radians(1.0), 8)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), st.integers(0, 240))
+def test_the_wrists_clearance_is_the_same_in_every_arm_posture(robot, cell, wrist_table, arm, a5_index):
+    """wrist_clearance's table (A4 = 0) against the exact distances of the wrist's bodies to the
+    forearm's, measured at full configurations with A1-A3 anywhere, at the table's own A5 and A6."""
+    world, (a5, least) = wrist_table
+    q = np.zeros(6)
+    q[:3] = robot.lower[:3] + (np.array(arm) + 1.0) / 2.0 * (robot.upper[:3] - robot.lower[:3])
+    q[4] = a5[a5_index]
+    table_here = []
+    for k in range(8):
+        q[5] = -np.pi + 2.0 * np.pi * k / 8
+        pairs = SceneChecker(world, Scene(), box_tasks(cell)).clearances(q)
+        table_here.append(min(d for a, b, d in pairs if {a, b} & WRIST and {a, b} & FOREARM))
+    assert abs(min(table_here) - least[a5_index]) < 1e-4  # FCL's GJK distances: up to 10 um apart near contact
+
+
+
+
+def test_the_clear_range_is_the_run_of_room_around_the_rests():
+    a5 = np.linspace(-2.0, 2.0, 41)  # every 0.1
+    room = 1.8 - np.abs(a5)  # room left up to |A5| = 1.8
+    assert clear_range(a5, room, [0.5, 1.0], -2.0, 2.0) == pytest.approx((-1.7, 1.7))
+    # a rest in the inset between two grid values: the range holds it
+    assert clear_range(a5, room, [1.75], -2.0, 2.0) == pytest.approx((-1.7, 1.75))
+    # no room anywhere between the rests: the grid cannot say, the joint's range stays
+    blocked = room.copy()
+    blocked[25] = -1.0  # at 0.5
+    assert clear_range(a5, blocked, [0.2, 0.8], -2.0, 2.0) == (-2.0, 2.0)
+    assert clear_range(a5, np.ones(41), [0.0], -2.0, 2.0) == (-2.0, 2.0)

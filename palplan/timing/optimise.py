@@ -11,16 +11,20 @@ minimised, with:
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
 - on the lines, the tool straight above the rest pose and A6 still at every knot (a box turning
-  on its line would sweep into the next stack), the line at least the spec's length plus 2 mm.
-Collisions are not in the program: the result is checked like any transit (the planner's
+  on its line would sweep into the next stack), the line at least the spec's length plus 2 mm;
+- A5 where the wrist clears the forearm in the check's world, less the tube's margin
+  (collision/wrist.py: in the level sub-space a joint bound, whatever the arm's posture).
+Other collisions are not in the program: the result is checked like any transit (the planner's
 inflated world, states no further apart than its step, each phase in its scene). Where it
 collides in the transit, the program is solved again with the transit knots near each collision
 held in a tube around the timing's law: each no further (in robot motion, displacement_bounds)
 from the law's state at the same fraction of the transit than that state's room in the check's
-world, less a margin; round after round, each adding the knots near its own collisions. The law
-is kept only if it is quicker and its samples pass the fit's own measures (every limit) and the
-checks; else the timing's law stays, so this stage can only shorten a plan. The start is the
-timing's law, and the same program from the same start gives the same law (a test solves one twice).
+world, less a margin; round after round, each adding the knots near its own collisions. A law
+over a limit (IPOPT's last iterate, most often where it ran out of iterations) is solved once
+more from itself. The law is kept only if it is quicker and its samples pass the fit's own
+measures (every limit) and the checks; else the timing's law stays, so this stage can only
+shorten a plan. The start is the timing's law, and the same program from the same start gives
+the same law (a test solves one twice).
 
 The tool point is a CasADi expression of the joint placements and axes of the pinocchio model
 (pinocchio's own CasADi bindings are not in its PyPI wheels); a test holds it to pinocchio's FK.
@@ -36,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from palplan.cellfile.schema import Cell
+from palplan.collision.wrist import clear_range
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.kinematics import tool_positions
@@ -45,6 +50,8 @@ from palplan.types import MotionPath
 
 _LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
 _LINE_XY_M = 2e-4  # the samples of a line this near the vertical through the rest (the validator allows 0.5 mm)
+_RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
+# and the samples between the knots go a little beyond them where a range binds
 _SHORTEST_PHASE_S = 0.05
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
@@ -112,13 +119,15 @@ class OptimiserChecks:
     (K, 6) states (its world inflated); the room of one transit state, how far (m) any robot
     point may move from there and stay free in that world (its exact clearance less the
     inflation); the robot motion per unit joint displacement (displacement_bounds, no inflation)
-    and the checks' step."""
+    and the checks' step; and the wrist's room from the forearm over A5 (collision/wrist.py), in
+    the same terms as a transit state's."""
 
     states_free: Callable[[str, np.ndarray], bool]
     state_free: Callable[[str, np.ndarray], bool]  # one state, in the same world
     transit_room: Callable[[np.ndarray], float]
     radii: np.ndarray  # (6,) m/rad
     max_step: float  # rad, reduced 2-norm
+    wrist_room: tuple[np.ndarray, np.ndarray] | None = None  # (A5 values, room there), m
 
 
 def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
@@ -126,12 +135,17 @@ def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Mo
     """The optimised law if it is quicker than `timed` and passes every check, else `timed`.
     Where the program's law collides in the transit, it is solved again with the knots within
     optimiser.tube_window_knots of each collision held in the tube, those of earlier rounds too,
-    for up to optimiser.tube_rounds rounds."""
+    for up to optimiser.tube_rounds rounds; where it is over a limit, once more from itself."""
     count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
     tube: tuple[int, ...] = ()
     for _ in range(1 + cell.optimiser.tube_rounds):
         law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube)
         verdict, where = _verdict(robot, cell, subspace, motion, law, checks)
+        if verdict == "limits":
+            # IPOPT's last iterate, most often where it ran out of iterations, a little over a
+            # limit: the same program once more, from there
+            law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube, warm=law)
+            verdict, where = _verdict(robot, cell, subspace, motion, law, checks)
         if verdict == "ok":
             return law if law.duration < timed.duration - 1e-9 else timed
         if verdict != "collides" or len(where) == 0:
@@ -151,8 +165,10 @@ def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
 
 
 def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
-           tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...]) -> TimedMotion:
-    """The program's law; `tube`: the inner transit knots (1 .. count - 1) held in the tube."""
+           tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...],
+           warm: TimedMotion | None = None) -> TimedMotion:
+    """The program's law; `tube`: the inner transit knots (1 .. count - 1) held in the tube
+    around `timed`; started from `timed`, or from `warm`."""
     phases = _phases(cell, motion)
     counts = [count for _, count in phases]
     n, dof = sum(counts), len(FREE_JOINTS)
@@ -164,8 +180,12 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     velocity, acceleration, jerk = (limit * aim for limit in
                                     (robot.velocity_limit, robot.acceleration_limit, robot.jerk_limit))
     start, end = subspace.reduced(motion.start.q), subspace.reduced(motion.end.q)
-    # the joints' ranges at the knots; the samples between them are measured by the verdict
-    program.bound(x, robot.lower[free], robot.upper[free])
+    # the joints' ranges at the knots (the samples between them are measured by the verdict), and
+    # the rest states' values, held exactly, where they lie in the inset
+    rests = np.array([motion.start.q, motion.end.q])
+    lower = np.minimum(robot.lower + _RANGE_INSET_RAD, rests.min(axis=0))
+    upper = np.maximum(robot.upper - _RANGE_INSET_RAD, rests.max(axis=0))
+    program.bound(x, lower[free], upper[free])
     program.bound(v, -velocity[free], velocity[free])
     program.bound(a, -acceleration[free], acceleration[free])
     program.bound(u, -jerk[free], jerk[free])
@@ -173,8 +193,14 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         program.fix(x, column, None, rest)
         program.fix(v, column, None, 0.0)
         program.fix(a, column, None, 0.0)
-    # A5 = c - A2 - A3 within its range; its rates are minus the sum of A2's and A3's
-    program.constrain(subspace.pitch_sum - x[1, :] - x[2, :], robot.lower[4], robot.upper[4])
+    # A5 = c - A2 - A3 within its range, and where the wrist clears the forearm (a bend that
+    # folds the gripper onto link_4 is a joint bound, not a place: no tube answers it well); its
+    # rates are minus the sum of A2's and A3's
+    a5_range = (lower[4], upper[4])
+    if checks.wrist_room is not None:
+        a5, room = checks.wrist_room
+        a5_range = clear_range(a5, room - cell.optimiser.tube_margin, list(rests[:, 4]), *a5_range)
+    program.constrain(subspace.pitch_sum - x[1, :] - x[2, :], *a5_range)
     for values, limit in ((v, velocity[4]), (a, acceleration[4]), (u, jerk[4])):
         program.constrain(-(values[1, :] + values[2, :]), -limit, limit)
     # the triple integrator, each phase's intervals of equal length
@@ -208,10 +234,11 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         for k in line_knots:
             program.fix(x, k, 3, rest_x[3])
     _tube(program, cell, subspace, timed, checks, phases, x, tube)
-    guess = _guess(cell, subspace, timed, phases)
+    begin = timed if warm is None else warm
+    guess = _guess(cell, subspace, begin, phases)
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
         program.start(variable, np.array(guess[name]).T)
-    program.start(durations, np.array([[next(s[2] - s[1] for s in timed.spans if s[0] == kind)] for kind, _ in phases]))
+    program.start(durations, np.array([[next(s[2] - s[1] for s in begin.spans if s[0] == kind)] for kind, _ in phases]))
     shape = (tuple(phases), tuple(knots), cell.optimiser.iterations)  # what makes every expression
     solution = program.solve(ca.sum1(durations), cell.optimiser.iterations, tools.solvers, shape)
     return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),

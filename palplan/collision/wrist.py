@@ -1,0 +1,66 @@
+"""How far the wrist's bodies stay from the forearm's as A5 bends, in the level sub-space (A4 = 0).
+
+With A4 held at zero, the pose of a body past A5 (link_5, link_6, the gripper) relative to one on
+A3 or A4 (link_3, link_4) depends on A5 and A6 only: the self pairs across A5 clear each other or
+not whatever A1, A2 and A3 are. So their distance, the least over a turn of A6, is a function of
+A5 alone, and the range of A5 where it stays above a room is a bound on the joints' positions
+(A5 = c - A2 - A3), not a matter of where the arm is. The held box is left out: it is not
+symmetric about A6, so the least over A6 would hold A5 back where no box turns that way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import fcl
+import numpy as np
+
+from palplan.collision.world import HELD_BOX, CollisionWorld
+
+_REQUEST = fcl.DistanceRequest()
+
+
+def wrist_clearance(world: CollisionWorld, a5_step: float, a6_count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A5 values every a5_step over its range, the least distance there of the self pairs
+    across A5 over a6_count values of A6 over a turn) in `world` (m; inf with no such pair)."""
+    robot = world.robot
+    model = robot.model
+    joint_of = {name: model.frames[frame].parentJoint for name, frame in robot.link_frame_ids.items()}
+    joint_of[HELD_BOX] = model.frames[robot.tool_frame_id].parentJoint
+    # pinocchio's joints 1..6 are A1..A6: A5 is joint 5
+    pairs = [(a, b) for a, b in world.self_pairs if HELD_BOX not in (a, b)
+             and sorted((joint_of.get(a, 0), joint_of.get(b, 0)))[0] in (3, 4)
+             and max(joint_of.get(a, 0), joint_of.get(b, 0)) >= 5]
+    a5 = np.arange(robot.lower[4], robot.upper[4] + 1e-12, a5_step)
+    least = np.full(len(a5), math.inf)
+    if not pairs:
+        return a5, least
+    names = sorted({name for pair in pairs for name in pair})
+    q = np.zeros(robot.dof)
+    q[1], q[2] = -math.pi / 2.0, math.pi / 2.0  # any arm posture: the pairs do not depend on it
+    for i, value in enumerate(a5):
+        for a6 in np.linspace(-math.pi, math.pi, a6_count, endpoint=False):
+            q[4], q[5] = value, a6
+            world.place(q, names, with_self=True)
+            for a, b in pairs:
+                for _, first in world.self_bodies[a]:
+                    for _, second in world.self_bodies[b]:
+                        least[i] = min(least[i], fcl.distance(first, second, _REQUEST, fcl.DistanceResult()))
+    return a5, least
+
+
+def clear_range(a5: np.ndarray, room: np.ndarray, rests: list[float], lower: float, upper: float
+                ) -> tuple[float, float]:
+    """The range of A5 around the rest values where room > 0 at every grid value (the run of the
+    grid holding them, the rests themselves always in it); [lower, upper] if the rests are not in
+    one run (the grid too coarse to say)."""
+    ok = room > 0.0
+    low, high = min(rests), max(rests)
+    inside = np.flatnonzero((a5 >= low) & (a5 <= high))
+    if len(inside) and not np.all(ok[inside]):
+        return lower, upper
+    below = np.flatnonzero((a5 < low) & ~ok)
+    above = np.flatnonzero((a5 > high) & ~ok)
+    start = float(a5[below[-1] + 1]) if len(below) else lower
+    end = float(a5[above[0] - 1]) if len(above) else upper
+    return max(lower, min(start, low)), min(upper, max(end, high))
