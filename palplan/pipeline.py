@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -84,12 +83,6 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
     return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
 
 
-# the wrist's clearance from the forearm tabulated this finely (its slope, a few cm per rad, makes
-# a grid step worth about a millimetre: within the tube's margin), over these values of A6
-_WRIST_A5_STEP_RAD = math.radians(0.5)
-_WRIST_A6_COUNT = 8
-
-
 def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld, inflate: float,
                radii: np.ndarray, max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
     """The optimiser stage (timing/optimise.py) with what it checks against: the planner's world
@@ -99,7 +92,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
 
     tools = tool_expressions(robot, subspace)
     exact = CollisionWorld(cell, robot, 0.0)
-    a5, distance = wrist_clearance(exact, _WRIST_A5_STEP_RAD, _WRIST_A6_COUNT)
+    a5, distance = wrist_clearance(exact)
     wrist_room = (a5, distance - inflate)
 
     def optimise(motion: MotionPath, timed: TimedMotion) -> TimedMotion:
@@ -140,9 +133,9 @@ def plan(cell_path: str, pallets: int = 1,
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
-    optimise = _optimiser(robot, cell, subspace, tasks, world, inflate,
-                          displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0),
-                          max_step) if cell.optimiser.enabled else None
+    optimise = watch.run("optimiser set-up", _optimiser, robot, cell, subspace, tasks, world, inflate,
+                         displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0),
+                         max_step) if cell.optimiser.enabled else None
     timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, optimise)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)

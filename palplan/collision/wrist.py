@@ -18,19 +18,26 @@ import numpy as np
 from palplan.collision.world import HELD_BOX, CollisionWorld
 
 _REQUEST = fcl.DistanceRequest()
+# the table this fine: its slope, a few cm per rad, makes a step worth about a millimetre (within
+# the optimiser's tube margin); A6 over this many values of a turn
+A5_STEP_RAD = math.radians(0.5)
+A6_COUNT = 8
 
 
-def wrist_clearance(world: CollisionWorld, a5_step: float, a6_count: int) -> tuple[np.ndarray, np.ndarray]:
+def wrist_clearance(world: CollisionWorld, a5_step: float = A5_STEP_RAD,
+                    a6_count: int = A6_COUNT) -> tuple[np.ndarray, np.ndarray]:
     """(A5 values every a5_step over its range, the least distance there of the self pairs
     across A5 over a6_count values of A6 over a turn) in `world` (m; inf with no such pair)."""
     robot = world.robot
-    model = robot.model
-    joint_of = {name: model.frames[frame].parentJoint for name, frame in robot.link_frame_ids.items()}
-    joint_of[HELD_BOX] = model.frames[robot.tool_frame_id].parentJoint
-    # pinocchio's joints 1..6 are A1..A6: A5 is joint 5
-    pairs = [(a, b) for a, b in world.self_pairs if HELD_BOX not in (a, b)
-             and sorted((joint_of.get(a, 0), joint_of.get(b, 0)))[0] in (3, 4)
-             and max(joint_of.get(a, 0), joint_of.get(b, 0)) >= 5]
+    frames = robot.model.frames
+    # the joint each body moves with (pinocchio's joints 1..6 are A1..A6: A5 is joint 5)
+    joint_of = {name: frames[frame].parentJoint for name, frame in robot.link_frame_ids.items()}
+
+    def across_a5(a: str, b: str) -> bool:
+        first, second = sorted((joint_of.get(a, 0), joint_of.get(b, 0)))
+        return first in (3, 4) and second >= 5
+
+    pairs = [(a, b) for a, b in world.self_pairs if HELD_BOX not in (a, b) and across_a5(a, b)]
     a5 = np.arange(robot.lower[4], robot.upper[4] + 1e-12, a5_step)
     least = np.full(len(a5), math.inf)
     if not pairs:
