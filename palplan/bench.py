@@ -1,6 +1,7 @@
 """`make bench`: how fast palplan plans, and how fast the robot then works, against four
 yardsticks: the physical bound (no path between the same rest states can be faster), the same
-bound with A1 still on the vertical lines (bounds.py), TOPP-RA's
+bound with A1 held on the vertical lines, within what the line tolerance and the tilt limit let
+it turn there (bounds.py), TOPP-RA's
 second-order optimum along the same paths (path_bound.py) and the report's controller on the same
 poses. For the default cell and a long job of several pallets; prints a table and writes
 out/bench.json."""
@@ -115,7 +116,7 @@ def job_figures(cell: str, pallets: int, repeat: int, edits: dict | None = None)
         "topp_ra_on_the_same_paths_s": along["total_s"], "ratio_to_topp_ra": duration / along["total_s"],
         "report_controller": controller,
         "speedup_vs_report_controller": controller["total_s"] / duration,
-        "bound_per_motion_s": bound["motions_s"],
+        "bound_per_motion_s": bound["motions_s"], "line_aware_bound_per_motion_s": with_lines["motions_s"],
     }
 
 
@@ -161,8 +162,8 @@ def print_job(name: str, figures: dict) -> None:
           f"(any other as fitted); optimised {figures['unique_motions_optimised']}")
     print(f"  physical bound      {figures['physical_bound_s']:.2f} s "
           f"(palplan = {figures['ratio_to_bound']:.2f} x bound)")
-    print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 still on the vertical lines, "
-          f"{figures['line_aware_bound_lines_s']:.2f} s of lines; "
+    print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 and the box within the line tolerance "
+          f"and tilt on the vertical lines, {figures['line_aware_bound_lines_s']:.2f} s of lines; "
           f"palplan = {figures['ratio_to_line_aware_bound']:.2f} x)")
     print(f"  TOPP-RA on the same paths {figures['topp_ra_on_the_same_paths_s']:.2f} s "
           f"(second order, no jerk limit; palplan = {figures['ratio_to_topp_ra']:.2f} x)")

@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from palplan.bounds import motion_bound
 from palplan.cellfile import load_cell
 from palplan.cli import main
 from palplan.collision.fast import FastWorld
@@ -80,6 +81,7 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
     law = optimise(motion, timed)
     assert law.optimised
     assert law.duration < timed.duration - 0.01
+    assert law.duration >= motion_bound(default_plan.robot, default_plan.cell, motion)["total_s"]
     assert np.allclose(law.positions[0], motion.start.q, atol=1e-9)
     assert np.allclose(law.positions[-1], motion.end.q, atol=1e-9)
     assert [s[0] for s in law.spans] == [s[0] for s in timed.spans]
@@ -128,6 +130,9 @@ def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
     assert float(np.max(law.positions[:, 4])) <= 1.75
     assert np.all(law.positions >= narrowed.lower) and np.all(law.positions <= narrowed.upper)
     assert law.optimised and law.duration < timed.duration  # still quicker, within the narrower range
+    # this law turns A1 on its lines (within the line tolerance): it beat the bound that held A1
+    # still there (1.341 s against 1.351), not the one that counts the tolerance
+    assert law.duration >= motion_bound(robot, default_plan.cell, motion)["total_s"]
 
 
 def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path, plan_json):

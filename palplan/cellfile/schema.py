@@ -69,6 +69,7 @@ class MotionRules:
     box_jerk_max: float
     clearance_min: float
     approach_length: float
+    line_tolerance: float  # m: the tool tip's greatest distance from the vertical through the pose, along a line
     dwell: float
     sample_period: float
 

@@ -49,7 +49,7 @@ from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 
 _LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
-_LINE_XY_M = 2e-4  # the samples of a line this near the vertical through the rest (the validator allows 0.5 mm)
+_LINE_XY_SHARE = 0.4  # of the cell's line tolerance: how near the vertical through the rest a line's samples stay
 _RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
 # and the samples between the knots go a little beyond them where a range binds
 _SHORTEST_PHASE_S = 0.05
@@ -337,7 +337,7 @@ def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Mot
         if kind != "transit":
             rest = motion.start.q if kind == "retreat" else motion.end.q
             off = tool_positions(robot, states)[:, :2] - tool_positions(robot, rest[None])[0, :2]
-            if float(np.max(np.linalg.norm(off, axis=1))) > _LINE_XY_M:
+            if float(np.max(np.linalg.norm(off, axis=1))) > _LINE_XY_SHARE * cell.motion.line_tolerance:
                 return "limits", none
         reduced = subspace.reduced_many(states)
         if checks.states_free(kind, subspace.full_many(subdivided(reduced, checks.max_step))):

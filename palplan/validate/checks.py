@@ -26,7 +26,6 @@ from palplan.validate.derive import rest_stretches
 
 POSE_TOLERANCE_M = 0.001
 REST_TOLERANCE_RAD_S = 1e-6
-LINE_TOLERANCE_M = 0.0005
 CLEARANCE_STEP_M = 0.004
 COARSE_REACH_M = 0.016  # what one state free with this much more margin proves around it
 
@@ -158,23 +157,23 @@ def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory,
     for event in traj.events:
         k = int(round(event.time / traj.period))
         for direction, name in ((-1, "approach"), (1, "retreat")):
-            height = _tube_height(tips, k, direction)
+            height = _tube_height(tips, k, direction, cell.motion.line_tolerance)
             if height < shortest:
                 shortest, where = height, f"{name} of {event.kind} box {event.box + 1}, t={event.time:.3f} s"
     if not traj.events:
         shortest = 0.0
-    return [CheckResult("vertical approach and retreat", shortest >= rule - 1e-6, shortest, rule, "m", where,
-                        f"height risen within {LINE_TOLERANCE_M * 1000:.1f} mm of the vertical through the pose")]
+    within = f"height risen within {cell.motion.line_tolerance * 1000:.1f} mm of the vertical through the pose"
+    return [CheckResult("vertical approach and retreat", shortest >= rule - 1e-6, shortest, rule, "m", where, within)]
 
 
-def _tube_height(tips: np.ndarray, k: int, direction: int) -> float:
+def _tube_height(tips: np.ndarray, k: int, direction: int, tolerance: float) -> float:
     rest = tips[k]
     best = 0.0
     j = k
     while 0 <= j + direction < len(tips):
         j += direction
         offset = tips[j] - rest
-        if np.hypot(offset[0], offset[1]) > LINE_TOLERANCE_M:
+        if np.hypot(offset[0], offset[1]) > tolerance:
             break
         best = max(best, float(offset[2]))
     return best
