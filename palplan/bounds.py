@@ -49,13 +49,14 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 from scipy import sparse
 
 from palplan.cellfile.schema import Cell
+from palplan.robot.kinematics import a1_axis_xy
 from palplan.robot.model import RobotModel
 from palplan.types import MotionPath, VerticalLine
 
 _UNLIMITED = 1e3  # m/s: the box has no speed limit of its own
 _LP_STEP_S = 0.008  # the confined move's program: knots this far apart at most
 _RESOLUTION_S = 2e-4  # its bisection stops when the bound is known this closely
-_A1_JOINT, _WRIST_JOINT = 1, 5  # pinocchio's joint indices: A1, and A5 (its origin is the wrist point)
+_WRIST_JOINT = 5  # pinocchio's joint index of A5: its origin is the wrist point
 
 
 def single_joint_time(distance: float, v: float, a: float, j: float) -> float:
@@ -273,9 +274,9 @@ def a1_slack(robot: RobotModel, cell: Cell, q: np.ndarray) -> float:
     wrist point's allowed offset spans at its distance from A1's axis."""
     model, data = robot.model, robot.data
     pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
-    wrist, tip = data.oMi[_WRIST_JOINT].translation, data.oMf[robot.tool_frame_id].translation
+    wrist, tip = data.oMi[_WRIST_JOINT].translation.copy(), data.oMf[robot.tool_frame_id].translation.copy()
     offset = cell.motion.line_tolerance + float(np.linalg.norm(wrist - tip)) * math.sin(cell.motion.tilt_max)
-    radius = float(np.hypot(*(wrist - data.oMi[_A1_JOINT].translation)[:2]))
+    radius = float(np.hypot(*(wrist[:2] + robot.base_translation[:2] - a1_axis_xy(robot))))
     return math.pi if offset >= radius else math.asin(offset / radius)
 
 

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from palplan.cellfile.pattern import box_tasks
@@ -148,6 +148,7 @@ def wrist_table(robot, cell):
 
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), st.integers(0, 240))
+@example([0.10776332190690563, -0.447265625, 0.51171875], 83)  # FCL 0.28 mm over, below
 def test_the_wrists_clearance_is_the_same_in_every_arm_posture(robot, cell, wrist_table, arm, a5_index):
     """wrist_clearance's table (A4 = 0) against the exact distances of the wrist's bodies to the
     forearm's, measured at full configurations with A1-A3 anywhere, at the table's own A5 and A6."""
@@ -160,7 +161,10 @@ def test_the_wrists_clearance_is_the_same_in_every_arm_posture(robot, cell, wris
         q[5] = -np.pi + 2.0 * np.pi * k / 8
         pairs = SceneChecker(world, Scene(), box_tasks(cell)).clearances(q)
         table_here.append(min(d for a, b, d in pairs if {a, b} & WRIST and {a, b} & FOREARM))
-    assert abs(min(table_here) - least[a5_index]) < 1e-4  # FCL's GJK distances: up to 10 um apart near contact
+    # FCL's distances of two cylinders depend a little on where they are: in the example above
+    # link_4 to link_6 reads 0.110143 m where the table (and points sampled on both surfaces, in
+    # either posture) give 0.109864 m
+    assert abs(min(table_here) - least[a5_index]) < 5e-4
 
 
 

@@ -85,6 +85,19 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
     assert np.allclose(law.positions[0], motion.start.q, atol=1e-9)
     assert np.allclose(law.positions[-1], motion.end.q, atol=1e-9)
     assert [s[0] for s in law.spans] == [s[0] for s in timed.spans]
+    # on its lines the tool stays within 0.8 of the line tolerance of the vertical through the
+    # rest (0.4 mm), and A1 turns there more than it drifts between knots where it is held
+    # (0.07-0.09 mrad on this motion)
+    period, tolerance = default_plan.cell.motion.sample_period, default_plan.cell.motion.line_tolerance
+    for kind, t0, t1 in law.spans:
+        if kind == "transit":
+            continue
+        rest = motion.start.q if kind == "retreat" else motion.end.q
+        states = law.positions[int(round(t0 / period)):int(round(t1 / period)) + 1]
+        off = np.linalg.norm(tool_positions(default_plan.robot, states)[:, :2]
+                             - tool_positions(default_plan.robot, rest[None])[0, :2], axis=1)
+        assert float(np.max(off)) <= 0.8 * tolerance
+        assert float(np.max(np.abs(states[:, 0] - rest[0]))) > 1.2e-4
     again = optimise(motion, timed)  # the solver built for the first, reused: the same samples
     assert np.array_equal(again.positions, law.positions)
     laws = list(default_plan.laws)

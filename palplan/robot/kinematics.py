@@ -78,6 +78,12 @@ def tool_poses(robot: RobotModel, qs: np.ndarray) -> np.ndarray:
     return out
 
 
+def a1_axis_xy(robot: RobotModel) -> np.ndarray:
+    """World x, y of A1's (vertical) axis: its joint's origin does not move with the joints."""
+    pin.forwardKinematics(robot.model, robot.data, np.zeros(robot.dof))
+    return robot.data.oMi[1].translation[:2] + robot.base_translation[:2]
+
+
 def wrist_reach(robot: RobotModel, target: np.ndarray) -> tuple[float, float]:
     """(distance from A2 to the wrist point the target tool pose needs, the arm's reach: upper arm
     plus forearm, A2 to A3 to A5), both from the model; A1 turned towards the wrist point, either

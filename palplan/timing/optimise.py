@@ -10,8 +10,10 @@ minimised, with:
   constant);
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
-- on the lines, the tool straight above the rest pose and A6 still at every knot (a box turning
-  on its line would sweep into the next stack), the line at least the spec's length plus 2 mm;
+- on the lines, the tool at the rest pose's distance from A1's axis, A1 within the turn that
+  moves it a fifth of the line tolerance off the vertical, and A6 still, at every knot (a box
+  turning on its line would sweep into the next stack), the line at least the spec's length plus
+  2 mm; a jerk-limited A1 held still on a line could only begin its turn at the line's top;
 - A5 where the wrist clears the forearm in the check's world, less the tube's margin
   (collision/wrist.py: in the level sub-space a joint bound, whatever the arm's posture).
 Other collisions are not in the program: the result is checked like any transit (the planner's
@@ -43,13 +45,14 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.wrist import clear_range
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.planning.transit import subdivided
-from palplan.robot.kinematics import tool_positions
+from palplan.robot.kinematics import a1_axis_xy, tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 
 _LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
-_LINE_XY_SHARE = 0.4  # of the cell's line tolerance: how near the vertical through the rest a line's samples stay
+_LINE_TURN_SHARE = 0.2  # of the cell's line tolerance: how far A1 may turn the tool off the vertical at a line's knots
+_LINE_XY_SHARE = 0.8  # of it: how near the vertical through the rest a line's samples stay (between the knots too)
 _RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
 # and the samples between the knots go a little beyond them where a range binds
 _SHORTEST_PHASE_S = 0.05
@@ -221,14 +224,23 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
             box_jerk = tools.jerk.map(len(at))(x[:, at], v[:, at], a[:, at], u[:, [k + interval for k in at]])
             program.constrain(ca.sum1(box_jerk**2), -math.inf, limit_jerk)
     length = cell.motion.approach_length + _LINE_EXTRA_M
+    axis = a1_axis_xy(robot)
     for kind, line_knots, rest_q, rest_x in (("retreat", list(range(0, counts[0] + 1)), motion.start.q, start),
                                              ("approach", list(range(n - counts[-1], n + 1)), motion.end.q, end)):
         if getattr(motion, kind) is None:
             continue
         rest = tool_positions(robot, rest_q[None])[0]
         tip = tools.position.map(len(line_knots))(x[:, line_knots])
-        where = np.repeat(rest[:2, None], len(line_knots), axis=1)
-        program.constrain(tip[:2, :], where, where)
+        # the tool at the rest's distance from A1's axis, and A1 within the turn that moves it a
+        # share of the line tolerance off the vertical: a jerk-limited A1 then begins (or ends) its
+        # turn on the line, where holding it still costs it tens of ms (bounds.py's note)
+        radius = float(np.hypot(*(rest[:2] - axis)))
+        program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2),
+                          radius**2, radius**2)
+        turn = _LINE_TURN_SHARE * cell.motion.line_tolerance / radius
+        for k in line_knots:
+            if k not in (0, n):  # the rest states themselves are fixed
+                program.bound_at(x, k, 0, rest_x[0] - turn, rest_x[0] + turn)
         top = len(line_knots) - 1 if kind == "retreat" else 0
         program.constrain(tip[2, top], rest[2] + length, math.inf)
         for k in line_knots:
@@ -386,6 +398,12 @@ class _Program:
         rows = slice(None) if row is None else row
         self._lower[i][rows, column] = value
         self._upper[i][rows, column] = value
+
+    def bound_at(self, symbol: ca.MX, column: int, row: int, lower: float, upper: float) -> None:
+        """Bounds on one entry, within those it has."""
+        i = self._index(symbol)
+        self._lower[i][row, column] = max(self._lower[i][row, column], lower)
+        self._upper[i][row, column] = min(self._upper[i][row, column], upper)
 
     def start(self, symbol: ca.MX, value: np.ndarray) -> None:
         i = self._index(symbol)
