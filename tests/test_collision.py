@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import fcl
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
@@ -180,3 +181,41 @@ def test_the_clear_range_is_the_run_of_room_around_the_rests():
     blocked[25] = -1.0  # at 0.5
     assert clear_range(a5, blocked, [0.2, 0.8], -2.0, 2.0) == (-2.0, 2.0)
     assert clear_range(a5, np.ones(41), [0.0], -2.0, 2.0) == (-2.0, 2.0)
+
+
+def _cylinder_surface(size: np.ndarray, pose: np.ndarray, count: int = 500) -> np.ndarray:
+    """Points on a cylinder's side and caps (radius size[0], length size[2], axis z), placed."""
+    radius, length = size[0], size[2]
+    turn = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
+    rings = [np.c_[radius * np.cos(turn), radius * np.sin(turn), np.full(count, z)]
+             for z in np.linspace(-length / 2.0, length / 2.0, 150)]
+    rings += [np.c_[r * np.cos(turn), r * np.sin(turn), np.full(count, z)]
+              for z in (-length / 2.0, length / 2.0) for r in np.linspace(0.0, radius, 40)]
+    return np.vstack(rings) @ pose[:3, :3].T + pose[:3, 3]
+
+
+def test_a_clearance_between_two_cylinders_is_not_read_too_far(robot, cell):
+    """Here FCL reads link_4 to link_6 (both cylinders, nearly parallel) 4.4 mm too far apart;
+    the clearance the validator measures is the distance between points sampled on both surfaces
+    (which can only be longer than the true one) or less."""
+    from scipy.spatial import cKDTree
+
+    q = np.array([-0.009818056844872025, -0.9237495806356426, 0.5712380277862747, -3.181733085212509,
+                  1.8699180769702362, -4.360169445314096])
+    world = CollisionWorld(cell, robot, 0.0)
+    pairs = {(a, b): d for a, b, d in SceneChecker(world, Scene(), box_tasks(cell)).clearances(q)}
+    measured = pairs[("link_4", "link_6")]
+    (prim_4, obj_4), = world.self_bodies["link_4"]
+    (prim_6, obj_6), = world.self_bodies["link_6"]
+
+    def pose(obj):
+        placed = np.eye(4)
+        placed[:3, :3], placed[:3, 3] = obj.getRotation(), obj.getTranslation()
+        return placed
+
+    sampled = float(cKDTree(_cylinder_surface(prim_6.size, pose(obj_6))).query(
+        _cylinder_surface(prim_4.size, pose(obj_4)))[0].min())
+    fcl_alone = fcl.distance(obj_4, obj_6, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
+    assert fcl_alone > sampled + 0.004  # what the second opinion is for
+    assert measured <= sampled + 1e-6
+    assert measured >= sampled - 1e-4  # and not a loose one

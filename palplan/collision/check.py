@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import coal
 import fcl
 import numpy as np
 
@@ -10,6 +11,30 @@ from palplan.collision.world import CollisionWorld, Scene
 
 _REQUEST = fcl.CollisionRequest()
 _DIST_REQUEST = fcl.DistanceRequest(enable_signed_distance=True)
+
+
+Cylinder = tuple[np.ndarray, float]  # a cylinder primitive's size (radius, radius, length) and its inflation
+
+
+def pair_distance(first: fcl.CollisionObject, second: fcl.CollisionObject,
+                  cylinders: tuple[Cylinder, Cylinder] | None = None) -> float:
+    """Signed distance of two placed objects; `cylinders` when both are. FCL's (GJK, libccd) can
+    read two cylinders millimetres too far apart where they lie nearly parallel (link_4 to link_6:
+    43.0 mm where coal, and points sampled on both surfaces, give 38.6 mm), so for two cylinders
+    coal's distance is a second opinion and the lesser counts; FCL's other pairs here agree with
+    coal's within 0.03 mm."""
+    distance = float(fcl.distance(first, second, _DIST_REQUEST, fcl.DistanceResult()))
+    if distance <= 0.0 or cylinders is None:
+        return distance
+
+    def shape(obj: fcl.CollisionObject, cylinder: Cylinder):  # inflated as fcl_geometry does it
+        (size, grown) = cylinder
+        return coal.Cylinder(size[0] + grown, size[2] + 2.0 * grown), coal.Transform3s(obj.getRotation(),
+                                                                                      obj.getTranslation())
+
+    second_opinion = coal.distance(*shape(first, cylinders[0]), *shape(second, cylinders[1]),
+                                   coal.DistanceRequest(), coal.DistanceResult())
+    return min(distance, float(second_opinion))
 
 
 class SceneChecker:
@@ -39,6 +64,9 @@ class SceneChecker:
         self.self_objects = [(oa, ob) for a, b in self.self_pairs
                              for _, oa in world.self_bodies[a] for _, ob in world.self_bodies[b]]
         self.calls = 0
+        # the cylinders among the obstacles, (radius, radius, length): their distances get a second opinion
+        self.cylinders = {o.name: np.asarray(o.size, dtype=float) for o in world.cell.obstacles
+                          if o.shape == "cylinder" and o.name in self.obstacles}
 
     def valid(self, q: np.ndarray) -> bool:
         """True when no robot body comes within the world's inflation of an obstacle or of itself."""
@@ -65,16 +93,19 @@ class SceneChecker:
         for body, obstacle in self.scene.touching:
             allowed.setdefault(body, set()).add(obstacle)
         out: list[tuple[str, str, float]] = []
+        inflate = self.world.inflate
         for name in self.moving:
-            for _, obj in self.world.bodies[name]:
+            for prim, obj in self.world.bodies[name]:
                 for obstacle_name, other in self.obstacles.items():
                     if obstacle_name in allowed.get(name, ()):
                         continue
-                    d = fcl.distance(obj, other, _DIST_REQUEST, fcl.DistanceResult())
-                    out.append((name, obstacle_name, float(d)))
+                    both = ((prim.size, inflate), (self.cylinders[obstacle_name], 0.0)) if (
+                        prim.kind == "cylinder" and obstacle_name in self.cylinders) else None
+                    out.append((name, obstacle_name, pair_distance(obj, other, both)))
         for a, b in self.self_pairs:
-            for _, oa in self.world.self_bodies[a]:
-                for _, ob in self.world.self_bodies[b]:
-                    d = fcl.distance(oa, ob, _DIST_REQUEST, fcl.DistanceResult())
-                    out.append((a, b, float(d)))
+            for pa, oa in self.world.self_bodies[a]:
+                for pb, ob in self.world.self_bodies[b]:
+                    both = ((pa.size, inflate / 2.0), (pb.size, inflate / 2.0)) if (
+                        pa.kind == pb.kind == "cylinder") else None  # each side takes half the margin
+                    out.append((a, b, pair_distance(oa, ob, both)))
         return out

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import math
 
-import fcl
 import numpy as np
 
+from palplan.collision.check import pair_distance
 from palplan.collision.world import HELD_BOX, CollisionWorld
 
-_REQUEST = fcl.DistanceRequest()
 # the table this fine: its slope, a few cm per rad, makes a step worth about a millimetre (within
 # the optimiser's tube margin); A6 over this many values of a turn
 A5_STEP_RAD = math.radians(0.5)
@@ -43,6 +42,7 @@ def wrist_clearance(world: CollisionWorld, a5_step: float = A5_STEP_RAD,
     if not pairs:
         return a5, least
     names = sorted({name for pair in pairs for name in pair})
+    half = world.inflate / 2.0  # each side of a self pair takes half the inflation
     q = np.zeros(robot.dof)
     q[1], q[2] = -math.pi / 2.0, math.pi / 2.0  # any arm posture: the pairs do not depend on it
     for i, value in enumerate(a5):
@@ -50,9 +50,11 @@ def wrist_clearance(world: CollisionWorld, a5_step: float = A5_STEP_RAD,
             q[4], q[5] = value, a6
             world.place(q, names, with_self=True)
             for a, b in pairs:
-                for _, first in world.self_bodies[a]:
-                    for _, second in world.self_bodies[b]:
-                        least[i] = min(least[i], fcl.distance(first, second, _REQUEST, fcl.DistanceResult()))
+                for prim_a, first in world.self_bodies[a]:
+                    for prim_b, second in world.self_bodies[b]:
+                        both = ((prim_a.size, half), (prim_b.size, half)) if prim_a.kind == prim_b.kind == "cylinder" \
+                            else None
+                        least[i] = min(least[i], pair_distance(first, second, both))
     return a5, least
 
 
