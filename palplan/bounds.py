@@ -28,12 +28,15 @@ taken for the tool height (the box's limits, while one is held) and for every jo
 displacement along the line (the joint's limits), and the largest counts.
 
 The quickest confined rest-to-rest move (confined_move_time) is bounded by a linear program that
-every such move satisfies, sampled on a grid: the acceleration within A at each knot, its change
-over a step within J h, and the velocity and position at the next knot within the Taylor
-remainders J h^2/4 (trapezoid) and J h^3/6 of the knot's values, the confinement at the knots in
-the holds. A move scaled slower in time keeps every limit and every confinement, so if the program
-has no solution for a duration T, no move of T or less exists: T is found by bisection, and the
-longest T found without a solution is the bound.
+every such move satisfies, over its positions, speeds and accelerations at knots a grid step h
+apart: the acceleration within A and the speed within V at each knot, the acceleration's change
+over a step within J h, the speed's and the position's at the next knot within their Taylor
+remainders (J h^2/4 for the trapezoid, J h^3/6, and A h, V h, A h^2/2, since the limits hold
+between the knots too), and the confinement at the knots, at the steps' middles and where each
+hold ends. The program gives the longest move it allows in a duration T. A move over a shorter
+distance is that one scaled down, and a move slowed in time keeps every limit and every
+confinement: so where the longest is short of the distance, no move of T or less exists. T is
+searched (regula falsi), and the longest T found short is the bound.
 """
 
 from __future__ import annotations

@@ -52,8 +52,8 @@ def wrist_clearance(world: CollisionWorld, a5_step: float = A5_STEP_RAD,
             for a, b in pairs:
                 for prim_a, first in world.self_bodies[a]:
                     for prim_b, second in world.self_bodies[b]:
-                        both = ((prim_a.size, half), (prim_b.size, half)) if prim_a.kind == prim_b.kind == "cylinder" \
-                            else None
+                        cylinders = prim_a.kind == prim_b.kind == "cylinder"
+                        both = ((prim_a.size, half), (prim_b.size, half)) if cylinders else None
                         least[i] = min(least[i], pair_distance(first, second, both))
     return a5, least
 
