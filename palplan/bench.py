@@ -117,7 +117,16 @@ def job_figures(cell: str, pallets: int, repeat: int, edits: dict | None = None)
         "report_controller": controller,
         "speedup_vs_report_controller": controller["total_s"] / duration,
         "bound_per_motion_s": bound["motions_s"], "line_aware_bound_per_motion_s": with_lines["motions_s"],
+        "motions_over_their_bound": _over_bound(result, with_lines["motions_s"]),
     }
+
+
+def _over_bound(result: PlanResult, bounds: list[float]) -> list[dict]:
+    """The unique motions by how far their laws run over their bounds with the lines, the
+    furthest first: where the time goes."""
+    rows = [{"motion": m.label, "duration_s": law.duration, "bound_s": bound, "over_s": law.duration - bound}
+            for m, law, bound in zip(result.motions, result.laws, bounds) if m.reuses is None]
+    return sorted(rows, key=lambda row: -row["over_s"])
 
 
 def command_figures(cell: str, repeat: int, optimise: bool) -> dict:
@@ -165,6 +174,9 @@ def print_job(name: str, figures: dict) -> None:
     print(f"  bound with the lines {figures['line_aware_bound_s']:.2f} s (A1 and the box within the line tolerance "
           f"and tilt on the vertical lines, {figures['line_aware_bound_lines_s']:.2f} s of lines; "
           f"palplan = {figures['ratio_to_line_aware_bound']:.2f} x)")
+    furthest = ", ".join(f"{row['motion']} {row['duration_s']:.2f} s (+{row['over_s']:.2f})"
+                         for row in figures["motions_over_their_bound"][:3])
+    print(f"    furthest over it  {furthest}")
     print(f"  TOPP-RA on the same paths {figures['topp_ra_on_the_same_paths_s']:.2f} s "
           f"(second order, no jerk limit; palplan = {figures['ratio_to_topp_ra']:.2f} x)")
     controller = figures["report_controller"]
