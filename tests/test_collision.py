@@ -183,15 +183,16 @@ def test_the_clear_range_is_the_run_of_room_around_the_rests():
     assert clear_range(a5, np.ones(41), [0.0], -2.0, 2.0) == (-2.0, 2.0)
 
 
-def _cylinder_surface(size: np.ndarray, pose: np.ndarray, count: int = 500) -> np.ndarray:
-    """Points on a cylinder's side and caps (radius size[0], length size[2], axis z), placed."""
+def _cylinder_surface(size: np.ndarray, pose: np.ndarray, count: int = 500, rings: int = 150) -> np.ndarray:
+    """Points on a cylinder's side and caps (radius size[0], length size[2], axis z), placed:
+    `count` round each of `rings` circles along the side, and of rings / 4 circles on each cap."""
     radius, length = size[0], size[2]
     turn = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
-    rings = [np.c_[radius * np.cos(turn), radius * np.sin(turn), np.full(count, z)]
-             for z in np.linspace(-length / 2.0, length / 2.0, 150)]
-    rings += [np.c_[r * np.cos(turn), r * np.sin(turn), np.full(count, z)]
-              for z in (-length / 2.0, length / 2.0) for r in np.linspace(0.0, radius, 40)]
-    return np.vstack(rings) @ pose[:3, :3].T + pose[:3, 3]
+    circles = [np.c_[radius * np.cos(turn), radius * np.sin(turn), np.full(count, z)]
+               for z in np.linspace(-length / 2.0, length / 2.0, rings)]
+    circles += [np.c_[r * np.cos(turn), r * np.sin(turn), np.full(count, z)]
+                for z in (-length / 2.0, length / 2.0) for r in np.linspace(0.0, radius, max(2, rings // 4))]
+    return np.vstack(circles) @ pose[:3, :3].T + pose[:3, 3]
 
 
 def test_a_clearance_between_two_cylinders_is_not_read_too_far(robot, cell):
@@ -219,3 +220,33 @@ def test_a_clearance_between_two_cylinders_is_not_read_too_far(robot, cell):
     assert fcl_alone > sampled + 0.004  # what the second opinion is for
     assert measured <= sampled + 1e-6
     assert measured >= sampled - 1e-4  # and not a loose one
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.floats(0.0, 0.01))
+def test_no_cylinder_pair_is_read_further_apart_than_its_surfaces(robot, cell, fractions, inflate):
+    """Any configuration, any inflation: the distance the checks take for two of the robot's
+    cylinders is at most the distance between points sampled on their (inflated) surfaces."""
+    from scipy.spatial import cKDTree
+
+    q = robot.lower + (np.array(fractions) + 1.0) / 2.0 * (robot.upper - robot.lower)
+    world = CollisionWorld(cell, robot, inflate)
+    checker = SceneChecker(world, Scene(), box_tasks(cell))
+    pairs = {(a, b): d for a, b, d in checker.clearances(q)}
+    half = inflate / 2.0
+    for a, b in checker.self_pairs:
+        for prim_a, obj_a in world.self_bodies[a]:
+            for prim_b, obj_b in world.self_bodies[b]:
+                if not prim_a.kind == prim_b.kind == "cylinder" or len(world.self_bodies[a]) * len(
+                        world.self_bodies[b]) > 1:
+                    continue
+
+                def surface(prim, obj):
+                    placed = np.eye(4)
+                    placed[:3, :3], placed[:3, 3] = obj.getRotation(), obj.getTranslation()
+                    grown = prim.size + np.array([half, half, 2.0 * half])
+                    return _cylinder_surface(grown, placed, 120, 40)  # coarse: at most 0.5 mm long, still a bound
+
+                sampled = float(cKDTree(surface(prim_b, obj_b)).query(surface(prim_a, obj_a))[0].min())
+                if sampled > 0.005:  # apart: the sampled distance is an upper bound on the true one
+                    assert pairs[(a, b)] <= sampled + 1e-5, (a, b)  # GJK's own tolerance: microns
