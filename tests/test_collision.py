@@ -183,6 +183,13 @@ def test_the_clear_range_is_the_run_of_room_around_the_rests():
     assert clear_range(a5, np.ones(41), [0.0], -2.0, 2.0) == (-2.0, 2.0)
 
 
+def _placed(obj: fcl.CollisionObject) -> np.ndarray:
+    """An fcl object's pose as a 4x4 matrix."""
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = obj.getRotation(), obj.getTranslation()
+    return pose
+
+
 def _cylinder_surface(size: np.ndarray, pose: np.ndarray, count: int = 500, rings: int = 150) -> np.ndarray:
     """Points on a cylinder's side and caps (radius size[0], length size[2], axis z), placed:
     `count` round each of `rings` circles along the side, and of rings / 4 circles on each cap."""
@@ -208,14 +215,8 @@ def test_a_clearance_between_two_cylinders_is_not_read_too_far(robot, cell):
     measured = pairs[("link_4", "link_6")]
     (prim_4, obj_4), = world.self_bodies["link_4"]
     (prim_6, obj_6), = world.self_bodies["link_6"]
-
-    def pose(obj):
-        placed = np.eye(4)
-        placed[:3, :3], placed[:3, 3] = obj.getRotation(), obj.getTranslation()
-        return placed
-
-    sampled = float(cKDTree(_cylinder_surface(prim_6.size, pose(obj_6))).query(
-        _cylinder_surface(prim_4.size, pose(obj_4)))[0].min())
+    sampled = float(cKDTree(_cylinder_surface(prim_6.size, _placed(obj_6))).query(
+        _cylinder_surface(prim_4.size, _placed(obj_4)))[0].min())
     fcl_alone = fcl.distance(obj_4, obj_6, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
     assert fcl_alone > sampled + 0.004  # what the second opinion is for
     assert measured <= sampled + 1e-6
@@ -242,10 +243,8 @@ def test_no_cylinder_pair_is_read_further_apart_than_its_surfaces(robot, cell, f
                     continue
 
                 def surface(prim, obj):
-                    placed = np.eye(4)
-                    placed[:3, :3], placed[:3, 3] = obj.getRotation(), obj.getTranslation()
                     grown = prim.size + np.array([half, half, 2.0 * half])
-                    return _cylinder_surface(grown, placed, 120, 40)  # coarse: at most 0.5 mm long, still a bound
+                    return _cylinder_surface(grown, _placed(obj), 120, 40)  # coarse: at most 0.5 mm long, still a bound
 
                 sampled = float(cKDTree(surface(prim_b, obj_b)).query(surface(prim_a, obj_a))[0].min())
                 if sampled > 0.005:  # apart: the sampled distance is an upper bound on the true one

@@ -238,9 +238,8 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2),
                           radius**2, radius**2)
         turn = _LINE_TURN_SHARE * cell.motion.line_tolerance / radius
-        for k in line_knots:
-            if k not in (0, n):  # the rest states themselves are fixed
-                program.bound_at(x, k, 0, rest_x[0] - turn, rest_x[0] + turn)
+        for k in line_knots:  # (the rest state's own knot stays fixed: it is within these)
+            program.bound_at(x, k, 0, rest_x[0] - turn, rest_x[0] + turn)
         top = len(line_knots) - 1 if kind == "retreat" else 0
         program.constrain(tip[2, top], rest[2] + length, math.inf)
         for k in line_knots:
