@@ -9,6 +9,7 @@ import pytest
 
 from palplan.cli import main
 from palplan.export.csv_file import COLUMNS
+from palplan.robot.kinematics import tool_jacobian
 from palplan.validate.run import validate_file
 from tests.conftest import DEFAULT_CELL
 
@@ -115,6 +116,23 @@ def box_tilted_in_transit(header, data):
     k = _event_sample(data, 0, "grasp") + 400
     data[k:k + 100, 5] += np.radians(5.0) * _bump(100)
     return header, data
+
+
+def test_a_box_tilting_into_its_support_is_caught_where_the_clearance_check_skips_it(plan_csv, robot, tmp_path):
+    # the held box tilted about the tool tip as it rises off the belt: the tip stays on its line,
+    # so the box-belt touch stays allowed, and its lower edge dips into the belt
+    header, data = plan_csv
+    k = _event_sample(data, 0, "grasp")
+    rest = k + int(np.argmax(np.any(np.abs(np.diff(data[k:, 1:7], axis=0)) > 1e-9, axis=1)))  # the retreat's start
+    for i, angle in enumerate(np.radians(1.5) * _bump(30)):
+        q = data[rest + i, 1:7]
+        twist = np.array([0.0, 0.0, 0.0, angle, 0.0, 0.0])  # about world x, the tip still
+        data[rest + i, 1:7] = q + np.linalg.lstsq(tool_jacobian(robot, q), twist, rcond=None)[0]
+    report = validate_file(str(_write(tmp_path, header, data)), str(DEFAULT_CELL))
+    checks = {c.name: c for c in report.checks}
+    assert not checks["allowed touches"].ok and "held_box - conveyor" in checks["allowed touches"].where
+    assert checks["allowed touches"].worst > 0.001  # m of overlap
+    assert checks["clearance"].ok and checks["vertical approach and retreat"].ok
 
 
 @mutation("structure: time")

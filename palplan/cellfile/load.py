@@ -328,6 +328,7 @@ def _motion(reader: _Reader) -> MotionRules:
         clearance_min=reader.number("motion.clearance_min_m", min_value=0.0),
         approach_length=reader.number("motion.approach_length_m", positive=True),
         line_tolerance=reader.number("motion.line_tolerance_m", positive=True, max_value=0.01),
+        touch_overlap_max=reader.number("motion.touch_overlap_max_m", min_value=0.0, max_value=0.01),
         dwell=reader.number("motion.dwell_s", min_value=0.0),
         sample_period=reader.number("motion.sample_period_s", positive=True, max_value=0.1),
     )

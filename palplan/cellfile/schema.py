@@ -70,6 +70,7 @@ class MotionRules:
     clearance_min: float
     approach_length: float
     line_tolerance: float  # m: the tool tip's greatest distance from the vertical through the pose, along a line
+    touch_overlap_max: float  # m: how far an allowed touch may overlap (the poses' numerical error)
     dwell: float
     sample_period: float
 

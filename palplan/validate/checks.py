@@ -13,7 +13,7 @@ import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
-from palplan.collision.check import SceneChecker
+from palplan.collision.check import SceneChecker, pair_distance
 from palplan.collision.world import CollisionWorld, Scene
 from palplan.geometry import rotation_angle
 from palplan.parallel import SharedWork
@@ -249,6 +249,35 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
                        "allowed touches excluded")
 
 
+def touch_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> CheckResult:
+    """An allowed touch (the held box on its support, the gripper on the box it takes or leaves,
+    along a vertical line) is a touch, not an overlap: the clearance check skips those pairs, so a
+    box tilting or sinking into the belt as it rises would pass it. Their signed distance at every
+    sample where they are allowed: their overlap (minus the signed distance) at most
+    motion.touch_overlap_max_m."""
+    exact = CollisionWorld(cell, robot, 0.0)
+    deepest, where = math.inf, "-"
+    for seg in traj.segments:
+        if not seg.scene.touching:
+            continue
+        obstacles = exact.obstacles(seg.scene, tasks)
+        pairs = [(body, obstacle) for body, obstacle in sorted(seg.scene.touching) if obstacle in obstacles]
+        bodies = sorted({body for body, _ in pairs})
+        k0 = int(round(seg.start / traj.period))
+        k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+        for k in range(k0, k1 + 1):
+            exact.place(traj.positions[k], bodies, with_self=False)
+            for body, obstacle in pairs:
+                for _, obj in exact.bodies[body]:
+                    distance = pair_distance(obj, obstacles[obstacle])
+                    if distance < deepest:
+                        deepest, where = distance, f"t={traj.times[k]:.3f} s, {body} - {obstacle}"
+    overlap = -deepest if math.isfinite(deepest) else 0.0
+    limit = cell.motion.touch_overlap_max
+    return CheckResult("allowed touches", overlap <= limit + 1e-12, overlap, limit, "m", where,
+                       "overlap (minus the signed distance) of each allowed touch where it is allowed, at every sample")
+
+
 @dataclass(frozen=True)
 class _ClearanceWorlds:
     boolean: CollisionWorld  # inflated by margin + step / 2
@@ -346,4 +375,5 @@ def all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxT
     poses = tool_poses(robot, traj.positions) if poses is None else poses
     return (joint_limit_checks(robot, traj) + derivative_agreement_checks(robot, traj, stored_derivatives)
             + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, tasks)
-            + vertical_line_checks(robot, cell, traj, poses) + [clearance_check(robot, cell, traj, tasks)])
+            + vertical_line_checks(robot, cell, traj, poses) + [clearance_check(robot, cell, traj, tasks),
+                                                                 touch_check(robot, cell, traj, tasks)])
