@@ -6,10 +6,11 @@ time-optimal rest-to-rest time (no path between the same configurations is faste
 The line-aware bound counts the spec's vertical lines, which the physical bound ignores: it lets
 every joint start at once. It holds for every plan whose tool tip stays within the cell's line
 tolerance of the vertical through the pose along each line, and whose tool points down within the
-tilt limit there (the spec asks this while a box is held; palplan's plans point straight down on
-every line). Then the wrist point, whose azimuth is A1's, stays within that tolerance plus the
-wrist's lever (tool tip to wrist point) times the tilt's sine of the vertical above the pose: on a
-line A1 can turn only by the angle that distance spans at the wrist point's radius. So a motion
+tilt limit there (the spec asks this while a box is held; palplan's default laws point straight
+down on every line, the optimiser's tilt within the limit there). Then the wrist point, whose
+azimuth is A1's, stays within that tolerance plus the wrist's lever (tool tip to wrist point)
+times the tilt's sine of the vertical above the pose: on a line A1 can turn only by the angle
+that distance spans at the wrist point's radius. So a motion
 takes at least:
 - its first line's quickest rise from rest (any end state), and its last line's quickest descent;
 - A1's quickest rest-to-rest move that stays within that angle of its start for the first line's

@@ -90,7 +90,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
     before the work is shared, so the child inherits it."""
     from palplan.timing.optimise import OptimiserChecks, optimised, tool_expressions  # CasADi only when used
 
-    tools = tool_expressions(robot, subspace)
+    tools = tool_expressions(robot)
     exact = CollisionWorld(cell, robot, 0.0)
     a5, distance = wrist_clearance(exact)
     wrist_room = (a5, distance - inflate)
@@ -133,9 +133,10 @@ def plan(cell_path: str, pallets: int = 1,
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
+    # the optimiser's laws leave the sub-space: checked a step of robot motion apart in all six joints
     optimise = watch.run("optimiser set-up", _optimiser, robot, cell, subspace, tasks, world, inflate,
                          displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0),
-                         max_step) if cell.optimiser.enabled else None
+                         cell.planner.check_step / float(np.linalg.norm(radii))) if cell.optimiser.enabled else None
     timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, optimise)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)

@@ -19,8 +19,8 @@ from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
 from palplan.errors import CellError
 from palplan.pipeline import _optimiser, plan
-from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
-from palplan.robot.kinematics import tool_positions
+from palplan.planning.subspace import displacement_bounds, level_subspace
+from palplan.robot.kinematics import tool_poses, tool_positions
 from palplan.timing.optimise import optimised, symbolic_tool_position, tool_expressions
 from palplan.trajectory.assemble import assemble
 from palplan.validate.run import check_trajectory, validate_file
@@ -37,11 +37,10 @@ def test_the_symbolic_tool_point_is_pinocchios(robot, fractions):
 
 
 def test_the_tool_derivatives_match_finite_differences(robot, cell):
-    """p'' and p''' of the free joints' state against differences of the tool point along a cubic."""
-    subspace = level_subspace(cell, robot)
-    tools = tool_expressions(robot, subspace)
-    x0, v, a, u = np.array([0.4, -1.3, 1.6, 0.2]), np.array([0.8, -0.5, 0.9, 1.5]), \
-        np.array([3.0, 4.0, -6.0, 2.0]), np.array([40.0, -30.0, 70.0, 10.0])
+    """p'' and p''' of the joints' state against differences of the tool point along a cubic."""
+    tools = tool_expressions(robot)
+    x0, v, a, u = np.array([0.4, -1.3, 1.6, 0.3, 1.2, 0.2]), np.array([0.8, -0.5, 0.9, -0.7, 0.4, 1.5]), \
+        np.array([3.0, 4.0, -6.0, 5.0, -2.0, 2.0]), np.array([40.0, -30.0, 70.0, -50.0, 60.0, 10.0])
 
     def point(t: float) -> np.ndarray:
         return np.array(tools.position(x0 + v * t + a * t**2 / 2 + u * t**3 / 6)).ravel()
@@ -66,8 +65,8 @@ def _stage(result, robot=None):
     inflate = cell.motion.clearance_min + cell.planner.padding
     world = FastWorld(cell, robot, inflate, result.tasks)
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    step = cell.planner.check_step / reduced_step_factor(
-        displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate))
+    step = cell.planner.check_step / float(np.linalg.norm(
+        displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate)))
     radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
     return subspace, _optimiser(robot, cell, subspace, result.tasks, world, inflate, radii, step)
 
@@ -110,6 +109,52 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
     assert not failed, failed
 
 
+def test_a_held_box_tilts_within_the_limit_where_that_is_quicker(default_plan):
+    """Motion 6 (grasp box 3 -> release box 3): the law with the tool free to tilt is the one
+    kept (1.444 s, the level one 1.487 s); the box stays within the tilt limit at every sample and
+    its lower edge above the rest's on the lines, the lines within 0.4 mm of their verticals, and
+    the plan with it passes every check (the allowed touches too)."""
+    robot, cell = default_plan.robot, default_plan.cell
+    _, optimise = _stage(default_plan)
+    index = 5
+    motion, timed = default_plan.motions[index], default_plan.laws[index]
+    law = optimise(motion, timed)
+    assert law.optimised and law.duration < timed.duration - 0.1
+    poses = tool_poses(robot, law.positions)
+    tilt = np.arccos(np.clip(-poses[:, 2, 2], -1.0, 1.0))
+    assert float(np.max(tilt)) <= cell.motion.tilt_max
+    assert float(np.max(tilt)) > 0.5 * cell.motion.tilt_max  # the tilted law, not the level one
+    lever = float(np.hypot(cell.box.size[0], cell.box.size[1])) / 2.0
+    period = cell.motion.sample_period
+    for kind, t0, t1 in law.spans:
+        if kind == "transit":
+            continue
+        rest = tool_positions(robot, (motion.start.q if kind == "retreat" else motion.end.q)[None])[0]
+        k0, k1 = int(round(t0 / period)), int(round(t1 / period)) + 1
+        tips = poses[k0:k1, :3, 3]
+        assert float(np.max(np.linalg.norm(tips[:, :2] - rest[:2], axis=1))) <= 0.8 * cell.motion.line_tolerance
+        assert np.all(tips[:, 2] - rest[2] >= lever * np.sin(tilt[k0:k1]) - cell.motion.touch_overlap_max)
+    laws = list(default_plan.laws)
+    laws[index] = law
+    trajectory = assemble(default_plan.motions, laws, default_plan.tasks, period, cell.motion.dwell)
+    failed = [c.line() for c in check_trajectory(robot, cell, trajectory) if not c.ok]
+    assert not failed, failed
+
+
+def test_one_solver_serves_every_motion_of_a_shape(default_plan):
+    """Motions 3 and 5 (release -> grasp) share their programs' shape, so one IPOPT solver: the
+    motion's own values must be its parameters, not constants of the first motion's program (they
+    were: motion 5 solved after motion 3 then ran its lines at motion 3's rests, 0.3 m off)."""
+    level_only = replace(default_plan, cell=replace(default_plan.cell, optimiser=replace(
+        default_plan.cell.optimiser, tilt=False)))
+    motions, laws = default_plan.motions, default_plan.laws
+    alone = _stage(level_only)[1](motions[4], laws[4])
+    _, shared = _stage(level_only)
+    shared(motions[2], laws[2])
+    after = shared(motions[4], laws[4])
+    assert alone.optimised and np.array_equal(after.positions, alone.positions)
+
+
 def test_a_law_that_collides_is_not_kept(default_plan):
     """Every state said to collide: the timing's law comes back, itself."""
     cell, robot = default_plan.cell, default_plan.robot
@@ -120,7 +165,7 @@ def test_a_law_that_collides_is_not_kept(default_plan):
                               transit_room=lambda q: 1.0,
                               radii=np.ones(6), max_step=0.01)
     motion, timed = default_plan.motions[2], default_plan.laws[2]
-    tools = tool_expressions(robot, subspace)
+    tools = tool_expressions(robot)
     assert optimised(robot, cell, subspace, motion, timed, tools, blocked) is timed
     slower = replace(timed, duration=0.5)  # nothing the program finds is quicker than this
     free = replace(blocked, states_free=lambda kind, states: True, state_free=lambda kind, q: True)

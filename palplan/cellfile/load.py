@@ -216,7 +216,8 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
     if (not isinstance(knots, list) or len(knots) != 3
             or any(isinstance(k, bool) or not isinstance(k, int) or k < 2 for k in knots)):
         raise reader.fail(field, f"must be 3 integers of at least 2 (retreat, transit, approach), got {knots!r}")
-    return OptimiserSettings(enabled=reader.boolean("optimiser.enabled"), knots=(knots[0], knots[1], knots[2]),
+    return OptimiserSettings(enabled=reader.boolean("optimiser.enabled"), tilt=reader.boolean("optimiser.tilt"),
+                             knots=(knots[0], knots[1], knots[2]),
                              aim=reader.number("optimiser.aim", positive=True, max_value=1.0),
                              iterations=reader.integer("optimiser.iterations", min_value=1),
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),

@@ -121,6 +121,7 @@ class TimingSettings:
 @dataclass(frozen=True)
 class OptimiserSettings:
     enabled: bool  # each motion's law then optimised in joint space (timing/optimise.py)
+    tilt: bool  # a second program per motion, the tool free to tilt within the limit
     knots: tuple[int, int, int]  # intervals of the retreat, the transit and the approach
     aim: float  # fraction of every limit the program aims at
     iterations: int  # IPOPT's iterations at most, per program

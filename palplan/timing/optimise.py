@@ -1,34 +1,37 @@
 """A motion's minimum-time law in joint space, by a nonlinear program (IPOPT through CasADi).
 
 The timing (timing/motion.py) picks the quickest of a family of laws and re-clocks it along its
-own path. This stage, when `optimiser.enabled`, lets the path itself change: the free joints
-(A1, A2, A3, A6 of the level sub-space, so the box cannot tilt) as a jerk-controlled triple
-integrator over three phases, retreat, transit and approach, each of its own duration, the total
-minimised, with:
+own path. This stage, when `optimiser.enabled`, lets the path itself change: the six joints (A5
+as its bend off the level sub-space, _solve's note) as a jerk-controlled triple integrator over
+three phases, retreat, transit and approach, each of its own duration, the total minimised, with:
 - the joints' positions within their ranges, and their speed, acceleration and jerk within `aim`
-  of their limits, at every knot (A5 = c - A2 - A3 too), the jerk exactly (it is piecewise
-  constant);
+  of their limits, at every knot, the jerk exactly (it is piecewise constant);
+- the tool within the tilt limit (0.95 of it) at every knot: the box upright;
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
-- on the lines, the tool at the rest pose's distance from A1's axis, A1 within the turn that
-  moves it a fifth of the line tolerance off the vertical, and A6 still, at every knot (a box
-  turning on its line would sweep into the next stack), the line at least the spec's length plus
-  2 mm; a jerk-limited A1 held still on a line could only begin its turn at the line's top;
+- on the lines, the tool tip at the rest pose's distance from A1's axis and within a fifth of the
+  line tolerance of the vertical across it, and A6 still (a box turning on its line would sweep
+  into the next stack), the line at least the spec's length plus 2 mm. The tool tilting within
+  the limit there lets A1 and the arm begin (or end) their transit moves on the line;
 - A5 where the wrist clears the forearm in the check's world, less the tube's margin
   (collision/wrist.py: in the level sub-space a joint bound, whatever the arm's posture).
-Other collisions are not in the program: the result is checked like any transit (the planner's
-inflated world, states no further apart than its step, each phase in its scene). Where it
-collides in the transit, the program is solved again with the transit knots near each collision
-held in a tube around the timing's law: each no further (in robot motion, displacement_bounds)
-from the law's state at the same fraction of the transit than that state's room in the check's
+Each motion is solved twice (the second with optimiser.tilt), from the timing's law: in the level
+sub-space throughout (the tool straight down: A4 and the bend nil), and with the tool free to
+tilt. Other collisions are not in the
+program: each result is checked like any transit (the planner's inflated world, states no
+further apart than its step in all six joints, each phase in its scene), and its lines for the
+box's lower edge above the rest's. Where it collides on a line, it is solved again with that line
+level; where it collides in the transit, with the transit knots near each collision held in a
+tube around the law it started from: each no further (in robot motion, displacement_bounds) from
+that law's state at the same fraction of the transit than that state's room in the check's
 world, less a margin; round after round, each adding the knots near its own collisions. A law
 over a limit (IPOPT's last iterate, most often where it ran out of iterations) is solved once
-more from itself. The law is kept only if it is quicker and its samples pass the fit's own
-measures (every limit) and the checks; else the timing's law stays, so this stage can only
-shorten a plan. The start is the timing's law, and the same program from the same start gives
-the same law (a test solves one twice).
+more from itself. The quickest law that passes the fit's own measures (every limit) and the
+checks is kept if it is quicker than the timing's, which stays otherwise, so this stage can only
+shorten a plan. The same program from the same start gives the same law (a test solves one
+twice).
 
-The tool point is a CasADi expression of the joint placements and axes of the pinocchio model
+The tool pose is a CasADi expression of the joint placements and axes of the pinocchio model
 (pinocchio's own CasADi bindings are not in its PyPI wheels); a test holds it to pinocchio's FK.
 """
 
@@ -43,27 +46,31 @@ import numpy as np
 
 from palplan.cellfile.schema import Cell
 from palplan.collision.wrist import clear_range
-from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
+from palplan.planning.subspace import LevelSubspace
 from palplan.planning.transit import subdivided
-from palplan.robot.kinematics import a1_axis_xy, tool_positions
+from palplan.robot.kinematics import a1_axis_xy, tool_poses, tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 
 _LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
-_LINE_TURN_SHARE = 0.2  # of the cell's line tolerance: how far A1 may turn the tool off the vertical at a line's knots
+_LINE_KNOT_SHARE = 0.2  # of the cell's line tolerance: how far a line's knots may lie from the vertical
 _LINE_XY_SHARE = 0.8  # of it: how near the vertical through the rest a line's samples stay (between the knots too)
 _RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
 # and the samples between the knots go a little beyond them where a range binds
 _SHORTEST_PHASE_S = 0.05
+_TILT_AIM = 0.95  # of the tilt limit, at the knots: between them the tool tilts a little further
+_WRIST_TILTS = 2.0  # A4 and A5's bend off the level sub-space within this many tilt limits
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
 
 @dataclass(frozen=True)
 class ToolExpressions:
-    """The tool point and its time derivatives as functions of the free joints' state."""
+    """The tool point, its axis's tilt and the point's time derivatives as functions of the
+    joints' state."""
 
     position: ca.Function  # (x) -> p
+    across: ca.Function  # (x) -> the tool axis's horizontal part (its norm: the sine of its tilt)
     acceleration: ca.Function  # (x, v, a) -> p''
     jerk: ca.Function  # (x, v, a, u) -> p'''
     # IPOPT solvers by the program's structure: everything a motion adds is in its bounds and
@@ -71,20 +78,25 @@ class ToolExpressions:
     solvers: dict = field(default_factory=dict, compare=False)
 
 
-def tool_expressions(robot: RobotModel, subspace: LevelSubspace) -> ToolExpressions:
-    x, v, a, u = (ca.SX.sym(name, len(FREE_JOINTS)) for name in "xvau")
-    q = ca.vertcat(x[0], x[1], x[2], 0.0, subspace.pitch_sum - x[1] - x[2], x[3])
-    p = symbolic_tool_position(robot, q)
+def tool_expressions(robot: RobotModel) -> ToolExpressions:
+    x, v, a, u = (ca.SX.sym(name, robot.dof) for name in "xvau")
+    p, rotation = symbolic_tool_pose(robot, x)
     velocity = ca.jtimes(p, x, v)
     acceleration = ca.jtimes(velocity, ca.vertcat(x, v), ca.vertcat(v, a))
     jerk = ca.jtimes(acceleration, ca.vertcat(x, v, a), ca.vertcat(v, a, u))
-    return ToolExpressions(ca.Function("p", [x], [p]), ca.Function("pdd", [x, v, a], [acceleration]),
+    return ToolExpressions(ca.Function("p", [x], [p]), ca.Function("across", [x], [rotation[:2, 2]]),
+                           ca.Function("pdd", [x, v, a], [acceleration]),
                            ca.Function("pddd", [x, v, a, u], [jerk]))
 
 
 def symbolic_tool_position(robot: RobotModel, q) -> ca.SX:
-    """World position of the tool frame for the 6 joint values q (CasADi), from the model's joint
-    placements, joint axes and the tool frame's placement."""
+    """World position of the tool frame for the 6 joint values q (CasADi)."""
+    return symbolic_tool_pose(robot, q)[0]
+
+
+def symbolic_tool_pose(robot: RobotModel, q) -> tuple[ca.SX, ca.SX]:
+    """World position and rotation of the tool frame for the 6 joint values q (CasADi), from the
+    model's joint placements, joint axes and the tool frame's placement."""
     model = robot.model
     rotation, position = ca.SX.eye(3), ca.SX.zeros(3)
     for joint in range(1, model.njoints):
@@ -94,7 +106,8 @@ def symbolic_tool_position(robot: RobotModel, q) -> ca.SX:
     frame = model.frames[robot.tool_frame_id]
     if frame.parentJoint != model.njoints - 1:
         raise ValueError("the tool frame must hang on the last joint")
-    return position + rotation @ ca.DM(frame.placement.translation) + ca.DM(robot.base_translation)
+    return (position + rotation @ ca.DM(frame.placement.translation) + ca.DM(robot.base_translation),
+            rotation @ ca.DM(frame.placement.rotation))
 
 
 def _axis(joint) -> np.ndarray:
@@ -129,36 +142,59 @@ class OptimiserChecks:
     state_free: Callable[[str, np.ndarray], bool]  # one state, in the same world
     transit_room: Callable[[np.ndarray], float]
     radii: np.ndarray  # (6,) m/rad
-    max_step: float  # rad, reduced 2-norm
+    max_step: float  # rad, 2-norm of a step in all six joints
     wrist_room: tuple[np.ndarray, np.ndarray] | None = None  # (A5 values, room there), m
 
 
 def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
               tools: ToolExpressions, checks: OptimiserChecks) -> TimedMotion:
     """The optimised law if it is quicker than `timed` and passes every check, else `timed`.
-    Where the program's law collides in the transit, it is solved again with the knots within
-    optimiser.tube_window_knots of each collision held in the tube, those of earlier rounds too,
-    for up to optimiser.tube_rounds rounds; where it is over a limit, once more from itself."""
+    In the level sub-space throughout (the tool straight down) and, with optimiser.tilt, with the
+    tool free to tilt within the limit, each from the timing's law; the quicker is kept. (IPOPT
+    ends at different local optima from different starts: started from the level program's law,
+    the tilted one gave 20.39 s on the default cell, from its iterate and multipliers 20.73 s,
+    from the timing's law 20.21 s.)"""
+    everywhere = frozenset(kind for kind, _ in _phases(cell, motion))
+    level = _search(robot, cell, subspace, motion, timed, tools, checks, everywhere)
+    tilted = _search(robot, cell, subspace, motion, timed, tools, checks,
+                     frozenset()) if cell.optimiser.tilt else None
+    best = min((law for law in (level, tilted) if law is not None), key=lambda law: law.duration, default=None)
+    return best if best is not None and best.duration < timed.duration - 1e-9 else timed
+
+
+def _search(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
+            tools: ToolExpressions, checks: OptimiserChecks, level: frozenset[str]) -> TimedMotion | None:
+    """The program's law from `guide` (a law that passes the checks), if it passes them too, with
+    the phases in `level` in the level sub-space. Where it collides on a line, it is solved again
+    with that line level too; where it collides in the transit, with the knots within
+    optimiser.tube_window_knots of each collision held in the tube around `guide`, those of
+    earlier rounds too, for up to optimiser.tube_rounds rounds; where it is over a limit, once
+    more from itself."""
     count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
     tube: tuple[int, ...] = ()
-    for _ in range(1 + cell.optimiser.tube_rounds):
-        law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube)
-        verdict, where = _verdict(robot, cell, subspace, motion, law, checks)
+    rounds = cell.optimiser.tube_rounds
+    while True:
+        law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level)
+        verdict, where, line = _verdict(robot, cell, motion, law, checks)
         if verdict == "limits":
             # IPOPT's last iterate, most often where it ran out of iterations, a little over a
             # limit: the same program once more, from there
-            law = _solve(robot, cell, subspace, motion, timed, tools, checks, tube, warm=law)
-            verdict, where = _verdict(robot, cell, subspace, motion, law, checks)
+            law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law)
+            verdict, where, line = _verdict(robot, cell, motion, law, checks)
         if verdict == "ok":
-            return law if law.duration < timed.duration - 1e-9 else timed
-        if verdict != "collides" or len(where) == 0:
-            return timed  # the tube only answers a collision in the transit
+            return law
+        if verdict != "collides":
+            return None
+        if line is not None:  # a tilted box or gripper on a line beside a stack, say
+            if line in level:
+                return None
+            level = level | {line}
+            continue
         window = cell.optimiser.tube_window_knots / count
         wider = tuple(sorted(set(tube) | {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}))
-        if wider == tube:
-            return timed  # it collides between the knots already held
-        tube = wider
-    return timed
+        if rounds == 0 or wider == tube:
+            return None  # no rounds left, or it collides between the knots already held
+        tube, rounds = wider, rounds - 1
 
 
 def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
@@ -168,82 +204,125 @@ def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
 
 
 def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
-           tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...],
+           tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...], level: frozenset[str],
            warm: TimedMotion | None = None) -> TimedMotion:
     """The program's law; `tube`: the inner transit knots (1 .. count - 1) held in the tube
-    around `timed`; started from `timed`, or from `warm`."""
+    around `timed`; `level`: the phases held in the level sub-space; started from `timed`, or
+    from `warm`.
+
+    Its coordinates are the joints but A5's: (A1, A2, A3, A4, bend, A6), the bend how far A5 is
+    from the level sub-space's c - A2 - A3. In the level sub-space A4 and the bend are nil (fixed
+    variables, which IPOPT drops: the program is then the four joints' one), and a tilt of the
+    tool within the limit is a bend or an A4 of a few degrees, bounds IPOPT keeps its iterates in."""
     phases = _phases(cell, motion)
     counts = [count for _, count in phases]
-    n, dof = sum(counts), len(FREE_JOINTS)
+    n, dof = sum(counts), robot.dof
     program = _Program()
     durations = program.variable("T", (len(phases), 1), lower=_SHORTEST_PHASE_S)
     x, v, a = (program.variable(name, (dof, n + 1)) for name in ("X", "V", "A"))
     u = program.variable("U", (dof, n))
-    aim, free = cell.optimiser.aim, list(FREE_JOINTS)
+    c = subspace.pitch_sum
+    qx, qv, qa, qu = (_joints(value, c if value is x else 0.0) for value in (x, v, a, u))
+    aim = cell.optimiser.aim
     velocity, acceleration, jerk = (limit * aim for limit in
                                     (robot.velocity_limit, robot.acceleration_limit, robot.jerk_limit))
-    start, end = subspace.reduced(motion.start.q), subspace.reduced(motion.end.q)
     # the joints' ranges at the knots (the samples between them are measured by the verdict), and
     # the rest states' values, held exactly, where they lie in the inset
     rests = np.array([motion.start.q, motion.end.q])
     lower = np.minimum(robot.lower + _RANGE_INSET_RAD, rests.min(axis=0))
     upper = np.maximum(robot.upper - _RANGE_INSET_RAD, rests.max(axis=0))
-    program.bound(x, lower[free], upper[free])
-    program.bound(v, -velocity[free], velocity[free])
-    program.bound(a, -acceleration[free], acceleration[free])
-    program.bound(u, -jerk[free], jerk[free])
-    for column, rest in ((0, start), (n, end)):  # at rest at both ends
-        program.fix(x, column, None, rest)
-        program.fix(v, column, None, 0.0)
-        program.fix(a, column, None, 0.0)
-    # A5 = c - A2 - A3 within its range, and where the wrist clears the forearm (a bend that
-    # folds the gripper onto link_4 is a joint bound, not a place: no tube answers it well); its
-    # rates are minus the sum of A2's and A3's
-    a5_range = (lower[4], upper[4])
+    # A5 where the wrist clears the forearm (a bend that folds the gripper onto link_4 is a joint
+    # bound, not a place: no tube answers it well; measured in the level sub-space, which the
+    # tilt limit keeps A4 near)
     if checks.wrist_room is not None:
         a5, room = checks.wrist_room
-        a5_range = clear_range(a5, room - cell.optimiser.tube_margin, list(rests[:, 4]), *a5_range)
-    program.constrain(subspace.pitch_sum - x[1, :] - x[2, :], *a5_range)
-    for values, limit in ((v, velocity[4]), (a, acceleration[4]), (u, jerk[4])):
-        program.constrain(-(values[1, :] + values[2, :]), -limit, limit)
+        lower[4], upper[4] = clear_range(a5, room - cell.optimiser.tube_margin, list(rests[:, 4]), lower[4], upper[4])
+    # A4 and the bend within a few tilts (a tilt by t is a bend by t with A4 at 0, or an A4 of
+    # t over the sine of the tool's angle to the forearm)
+    wrist = _WRIST_TILTS * cell.motion.tilt_max
+    own = [0, 1, 2, 3, 5]  # rows that are joints
+    program.bound(x, np.r_[lower[:3], -wrist, -wrist, lower[5]], np.r_[upper[:3], wrist, wrist, upper[5]])
+    program.constrain(qx[4, :], lower[4], upper[4])
+    for variable, joint_value, limit in ((v, qv, velocity), (a, qa, acceleration), (u, qu, jerk)):
+        program.bound(variable, np.where(np.isin(range(dof), own), -limit, -math.inf),
+                      np.where(np.isin(range(dof), own), limit, math.inf))
+        program.constrain(joint_value[4, :], -limit[4], limit[4])
+    ends = subspace_coordinates(np.array([motion.start.q, motion.end.q]), c)
+    # at rest at both ends (A4 and the bend at the end follow from a level approach's start)
+    for column, rest, rows in ((0, ends[0], range(dof)), (n, ends[1], own if phases[-1][0] in level else range(dof))):
+        for row in rows:
+            program.fix(x, column, row, rest[row])
+            program.fix(v, column, row, 0.0)
+            program.fix(a, column, row, 0.0)
     # the triple integrator, each phase's intervals of equal length
     step = ca.repmat(ca.horzcat(*[ca.repmat(durations[i] / count, 1, count) for i, count in enumerate(counts)]), dof, 1)
     x0, v0, a0 = x[:, :-1], v[:, :-1], a[:, :-1]
     program.constrain(x[:, 1:] - (x0 + step * v0 + step**2 / 2 * a0 + step**3 / 6 * u), 0.0, 0.0)
     program.constrain(v[:, 1:] - (v0 + step * a0 + step**2 / 2 * u), 0.0, 0.0)
     program.constrain(a[:, 1:] - (a0 + step * u), 0.0, 0.0)
+    # the tool within the tilt limit at every knot: the box upright wherever it is held, and on
+    # every line (what the bound assumes)
+    tilt = math.sin(_TILT_AIM * cell.motion.tilt_max)
+    program.constrain(ca.sum1(tools.across.map(n + 1)(qx) ** 2), -math.inf, tilt**2)
     knots = list(range(n + 1)) if motion.held is not None else (
         list(range(n - ARRIVAL_SAMPLES, n + 1)) if motion.end.kind == "grasp" else [])
     if knots:
         limit_acceleration = (cell.motion.box_acceleration_max * aim) ** 2
         limit_jerk = (cell.motion.box_jerk_max * aim) ** 2
-        box = tools.acceleration.map(len(knots))(x[:, knots], v[:, knots], a[:, knots])
+        box = tools.acceleration.map(len(knots))(qx[:, knots], qv[:, knots], qa[:, knots])
         program.constrain(ca.sum1(box**2), -math.inf, limit_acceleration)
         # the jerk changes at a knot: bounded with the interval before it and the one after
         for at, interval in (([k for k in knots if k > 0], -1), ([k for k in knots if k < n], 0)):
-            box_jerk = tools.jerk.map(len(at))(x[:, at], v[:, at], a[:, at], u[:, [k + interval for k in at]])
+            box_jerk = tools.jerk.map(len(at))(qx[:, at], qv[:, at], qa[:, at], qu[:, [k + interval for k in at]])
             program.constrain(ca.sum1(box_jerk**2), -math.inf, limit_jerk)
     length = cell.motion.approach_length + _LINE_EXTRA_M
+    near = _LINE_KNOT_SHARE * cell.motion.line_tolerance
     axis = a1_axis_xy(robot)
-    for kind, line_knots, rest_q, rest_x in (("retreat", list(range(0, counts[0] + 1)), motion.start.q, start),
-                                             ("approach", list(range(n - counts[-1], n + 1)), motion.end.q, end)):
+    for kind, line_knots, rest_q in (("retreat", list(range(1, counts[0] + 1)), motion.start.q),
+                                     ("approach", list(range(n - counts[-1], n)), motion.end.q)):
         if getattr(motion, kind) is None:
             continue
-        rest = tool_positions(robot, rest_q[None])[0]
-        tip = tools.position.map(len(line_knots))(x[:, line_knots])
-        # the tool at the rest's distance from A1's axis, and A1 within the turn that moves it a
-        # share of the line tolerance off the vertical: a jerk-limited A1 then begins (or ends) its
-        # turn on the line, where holding it still costs it tens of ms (bounds.py's note)
-        radius = float(np.hypot(*(rest[:2] - axis)))
-        program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2),
-                          radius**2, radius**2)
-        turn = _LINE_TURN_SHARE * cell.motion.line_tolerance / radius
-        for k in line_knots:  # (the rest state's own knot stays fixed: it is within these)
-            program.bound_at(x, k, 0, rest_x[0] - turn, rest_x[0] + turn)
+        rest_tip = tool_positions(robot, rest_q[None])[0]
+        outward_xy = (rest_tip[:2] - axis) / np.linalg.norm(rest_tip[:2] - axis)
+        # the motion's own values are parameters: one solver serves every motion of the shape
+        rest = program.parameter(f"{kind} rest", rest_tip)
+        outward = program.parameter(f"{kind} outward", outward_xy)
+        tip = tools.position.map(len(line_knots))(qx[:, line_knots])
+        # the tool tip near the vertical through the rest; tilting within the limit, the tool lets
+        # A1 and the arm begin (or end) their transit moves on the line, where holding them to the
+        # vertical costs them tens of ms (bounds.py's note). In rows of the joints' own scale,
+        # which IPOPT solves reliably: the tip's offset along A1's radius nil, across it within a
+        # share of the tolerance
+        offset = tip[:2, :] - ca.repmat(rest[:2], 1, len(line_knots))
+        radius = float(np.linalg.norm(rest_tip[:2] - axis))
+        program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2), radius**2, radius**2)
+        # (on a level line, A1 within the turn that moves the tip that far across: a bound, which
+        # IPOPT holds more reliably than the row)
+        across_limit = math.inf if kind in level else near
+        program.constrain(ca.horzcat(-outward[1], outward[0]) @ offset, -across_limit, across_limit)
+        if kind in level:
+            turn = near / radius
+            for k in line_knots:
+                program.bound_at(x, k, 0, rest_q[0] - turn, rest_q[0] + turn)
         top = len(line_knots) - 1 if kind == "retreat" else 0
-        program.constrain(tip[2, top], rest[2] + length, math.inf)
+        program.constrain(tip[2, top] - rest[2], length, math.inf)
         for k in line_knots:
-            program.fix(x, k, 3, rest_x[3])
+            program.fix(x, k, 5, rest_q[5])  # A6 still: a box turning on its line would sweep into the next stack
+    # the phases in `level` in the level sub-space: A4 and the bend nil from the first knot of
+    # each run of them on, their jerks nil over it (no more: the integrator does the rest, and a
+    # value fixed twice over makes the program degenerate)
+    first, previous = 0, False
+    for kind, count in phases:
+        if kind in level:
+            if not previous:
+                for variable in (x, v, a):
+                    program.fix(variable, first, 3, 0.0)
+                    program.fix(variable, first, 4, 0.0)
+            for k in range(first, first + count):
+                program.fix(u, k, 3, 0.0)
+                program.fix(u, k, 4, 0.0)
+        previous = kind in level
+        first += count
     _tube(program, cell, subspace, timed, checks, phases, x, tube)
     begin = timed if warm is None else warm
     guess = _guess(cell, subspace, begin, phases)
@@ -256,23 +335,43 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
                     *(list(solution(value).T) for value in (x, v, a, u)))
 
 
+def _joints(values: ca.MX, offset: float) -> ca.MX:
+    """The joints (or their rates, offset 0) of the program's coordinates (_solve's note)."""
+    return ca.vertcat(values[:4, :], offset - values[1, :] - values[2, :] + values[4, :], values[5, :])
+
+
+def subspace_coordinates(q: np.ndarray, pitch_sum: float) -> np.ndarray:
+    """(K, 6) joint values as the program's coordinates: A5 replaced by its bend off the level
+    sub-space (A5 + A2 + A3 - c)."""
+    out = np.array(q, dtype=float)
+    out[:, 4] = q[:, 4] + q[:, 1] + q[:, 2] - pitch_sum
+    return out
+
+
+def _joint_values(y: np.ndarray, offset: float) -> np.ndarray:
+    out = np.array(y, dtype=float)
+    out[:, 4] = offset - y[:, 1] - y[:, 2] + y[:, 4]
+    return out
+
+
 def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMotion, checks: OptimiserChecks,
           phases: list[tuple[str, int]], x: ca.MX, knots: tuple[int, ...]) -> None:
     """Each of these inner transit knots within the room (less a margin) of the law's state at
     the same fraction of its transit, in robot motion: free at those knots in the check's world.
     The rows are there for every inner knot, unbounded for the others, so that every round (and
     every motion of the same shape) is one program with other bounds."""
-    radii = checks.radii
-    weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[5]])  # A5 moves with A2 + A3
     _, t0, t1 = next(s for s in timed.spans if s[0] == "transit")
     first = phases[0][1] if phases[0][0] == "retreat" else 0
     count = next(c for kind, c in phases if kind == "transit")
     times = np.arange(len(timed.positions)) * cell.motion.sample_period
     at = t0 + (t1 - t0) * np.arange(1, count) / count
-    centres = np.array([np.interp(at, times, timed.positions[:, j]) for j in FREE_JOINTS])  # (4, count - 1)
+    centres = np.array([np.interp(at, times, joint) for joint in timed.positions.T])  # (6, count - 1)
     room = np.full(count - 1, math.inf)
     for i in knots:
-        room[i - 1] = checks.transit_room(subspace.full(centres[:, i - 1]))
+        room[i - 1] = checks.transit_room(centres[:, i - 1])
+    centres = subspace_coordinates(centres.T, subspace.pitch_sum).T
+    radii = checks.radii
+    weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[3], radii[4], radii[5]])
     # at least the margin itself: where the law runs at the edge of the world a knot held to it
     # exactly makes the program infeasible (the check of the law, not the tube, is the guarantee)
     room = np.maximum(room - cell.optimiser.tube_margin, cell.optimiser.tube_margin)
@@ -296,14 +395,14 @@ def _guess(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list
     knot_times = np.array(knot_times)
     times = np.arange(len(timed.positions)) * cell.motion.sample_period
 
-    def at(values: np.ndarray) -> list[np.ndarray]:
-        reduced = subspace.reduced_many(values)
-        return list(np.column_stack([np.interp(knot_times, times, reduced[:, j]) for j in range(reduced.shape[1])]))
+    def at(values: np.ndarray, offset: float) -> list[np.ndarray]:
+        coordinates = subspace_coordinates(values, offset)
+        return list(np.column_stack([np.interp(knot_times, times, value) for value in coordinates.T]))
 
-    a = at(timed.accelerations)
+    a = at(timed.accelerations, 0.0)
     steps = np.diff(knot_times)
     u = [(a[k + 1] - a[k]) / max(steps[k], 1e-9) for k in range(len(steps))]
-    return {"x": at(timed.positions), "v": at(timed.velocities), "a": a, "u": u}
+    return {"x": at(timed.positions, subspace.pitch_sum), "v": at(timed.velocities, 0.0), "a": a, "u": u}
 
 
 def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list[tuple[str, int]],
@@ -326,40 +425,51 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
     for (kind, _), duration in zip(phases, durations):
         spans.append((kind, clock, clock + duration))
         clock += duration
-    return replace(timed, positions=subspace.full_many(q), velocities=subspace.full_rates(qd),
-                   accelerations=subspace.full_rates(qdd), spans=tuple(spans), duration=total, peak_ratios={},
+    return replace(timed, positions=_joint_values(q, subspace.pitch_sum), velocities=_joint_values(qd, 0.0),
+                   accelerations=_joint_values(qdd, 0.0), spans=tuple(spans), duration=total, peak_ratios={},
                    clocked=False, optimised=True)
 
 
-def _verdict(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, law: TimedMotion,
-             checks: OptimiserChecks) -> tuple[str, np.ndarray]:
-    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"; and
-    where it collides in the transit (fractions of its duration; none elsewhere)."""
+def _verdict(robot: RobotModel, cell: Cell, motion: MotionPath, law: TimedMotion,
+             checks: OptimiserChecks) -> tuple[str, np.ndarray, str | None]:
+    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"; where it
+    collides in the transit (fractions of its duration), or the line it collides on."""
     none = np.zeros(0)
     if np.any(law.positions < robot.lower) or np.any(law.positions > robot.upper):
-        return "limits", none  # between the knots, where the program does not look
+        return "limits", none, None  # between the knots, where the program does not look
     ratios = motion_ratios(robot, cell, law.positions, motion)
     if max(float(np.max(values)) for values in ratios.values()) > 1.0:
-        return "limits", none
+        return "limits", none, None
     period = cell.motion.sample_period
+    poses = tool_poses(robot, law.positions)
+    tilted = -poses[:, 2, 2] < math.cos(cell.motion.tilt_max)
     for kind, t0, t1 in law.spans:
         first, last = int(math.floor(t0 / period)), min(len(law.positions) - 1, int(math.ceil(t1 / period)))
         states = law.positions[first:last + 1]
+        if (motion.held is not None or kind != "transit") and np.any(tilted[first:last + 1]):
+            return "limits", none, None
         if kind != "transit":
-            rest = motion.start.q if kind == "retreat" else motion.end.q
-            off = tool_positions(robot, states)[:, :2] - tool_positions(robot, rest[None])[0, :2]
-            if float(np.max(np.linalg.norm(off, axis=1))) > _LINE_XY_SHARE * cell.motion.line_tolerance:
-                return "limits", none
-        reduced = subspace.reduced_many(states)
-        if checks.states_free(kind, subspace.full_many(subdivided(reduced, checks.max_step))):
+            rest = tool_positions(robot, (motion.start.q if kind == "retreat" else motion.end.q)[None])[0]
+            tips = poses[first:last + 1, :3, 3]
+            off = np.linalg.norm(tips[:, :2] - rest[:2], axis=1)
+            if float(np.max(off)) > _LINE_XY_SHARE * cell.motion.line_tolerance:
+                return "limits", none, None
+            # the box's (or, less far across, the gripper's) lower edge above the rest's: a tilt
+            # by t lowers it by at most the box's half diagonal times sin t, and the touch allowed
+            # on the line is no overlap (half the validator's allowance: the knots' heights are
+            # IPOPT's, within microns)
+            lever = float(np.hypot(cell.box.size[0], cell.box.size[1])) / 2.0
+            sines = np.linalg.norm(poses[first:last + 1, :2, 2], axis=1)
+            if np.any(tips[:, 2] - rest[2] < lever * sines - cell.motion.touch_overlap_max / 2.0):
+                return "collides", none, kind
+        if checks.states_free(kind, subdivided(states, checks.max_step)):
             continue
         if kind != "transit":
-            return "collides", none
-        hits = [k for k in range(len(reduced) - 1)
-                if not all(checks.state_free(kind, q)
-                           for q in subspace.full_many(subdivided(reduced[k:k + 2], checks.max_step)))]
-        return "collides", ((first + np.array(hits)) * period - t0) / (t1 - t0)
-    return "ok", none
+            return "collides", none, kind
+        hits = [k for k in range(len(states) - 1)
+                if not all(checks.state_free(kind, q) for q in subdivided(states[k:k + 2], checks.max_step))]
+        return "collides", ((first + np.array(hits)) * period - t0) / (t1 - t0), None
+    return "ok", none, None
 
 
 class _Program:
@@ -374,6 +484,14 @@ class _Program:
         self._constraints: list[ca.MX] = []
         self._low: list[np.ndarray] = []
         self._high: list[np.ndarray] = []
+        self._parameters: list[tuple[ca.MX, np.ndarray]] = []
+
+    def parameter(self, name: str, value: np.ndarray) -> ca.MX:
+        """A value the program's expressions use that differs between programs of one shape."""
+        value = np.asarray(value, dtype=float).reshape(-1, 1)
+        symbol = ca.MX.sym(name, *value.shape)
+        self._parameters.append((symbol, value))
+        return symbol
 
     def variable(self, name: str, shape: tuple[int, int], lower: float = -math.inf) -> ca.MX:
         symbol = ca.MX.sym(name, *shape)
@@ -419,7 +537,7 @@ class _Program:
     def solve(self, objective: ca.MX, iterations: int, solvers: dict, shape: tuple) -> Callable[[ca.MX], np.ndarray]:
         """The values of the variables at IPOPT's last iterate (converged or not: the caller
         checks the law itself). `solvers`: built ones by `shape`, which must fix every expression
-        (only bounds and starts may differ)."""
+        (only bounds, parameters and starts may differ)."""
         sizes = (sum(v.numel() for v in self._variables), sum(c.numel() for c in self._constraints))
         if shape in solvers:
             solver, built_sizes = solvers[shape]
@@ -433,6 +551,7 @@ class _Program:
             return np.concatenate([np.ravel(p, order="F") for p in parts])
 
         result = solver(x0=flat(self._start), lbx=flat(self._lower), ubx=flat(self._upper),
+                        p=flat([value for _, value in self._parameters]) if self._parameters else [],
                         lbg=np.concatenate(self._low), ubg=np.concatenate(self._high))
         values = np.array(result["x"]).ravel()
         offsets = np.cumsum([0] + [v.numel() for v in self._variables])
@@ -446,7 +565,8 @@ class _Program:
     def _solver(self, objective: ca.MX, iterations: int) -> ca.Function:
         w = ca.vertcat(*(ca.vec(v) for v in self._variables))
         # expanded to scalar expressions: seconds to build, but every iteration several times quicker
-        return ca.nlpsol("law", "ipopt", {"x": w, "f": objective, "g": ca.vertcat(*self._constraints)},
+        p = ca.vertcat(*(symbol for symbol, _ in self._parameters))
+        return ca.nlpsol("law", "ipopt", {"x": w, "p": p, "f": objective, "g": ca.vertcat(*self._constraints)},
                            {"print_time": False, "error_on_fail": False, "expand": True,
                             "ipopt": {"print_level": 0, "max_iter": iterations, "tol": 1e-6, "sb": "yes",
                                       "warm_start_init_point": "yes", "mu_init": 1e-5, "bound_push": 1e-8,
