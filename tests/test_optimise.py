@@ -111,7 +111,7 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
 
 def test_a_held_box_tilts_within_the_limit_where_that_is_quicker(default_plan):
     """Motion 6 (grasp box 3 -> release box 3): the law with the tool free to tilt is the one
-    kept (1.444 s, the level one 1.487 s); the box stays within the tilt limit at every sample and
+    kept (1.452 s, the level one 1.487 s); the box stays within the tilt limit at every sample and
     its lower edge above the rest's on the lines, the lines within 0.4 mm of their verticals, and
     the plan with it passes every check (the allowed touches too)."""
     robot, cell = default_plan.robot, default_plan.cell
@@ -210,6 +210,8 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     ("optimiser.aim", 1.2, "optimiser.aim"),
     ("optimiser.enabled", "yes", "true or false"),
     ("optimiser.iterations", 0, "at least 1"),
+    ("optimiser.tilt_iterations", 0, "at least 1"),
+    ("optimiser.tilt", "yes", "true or false"),
 ])
 def test_bad_optimiser_settings_are_named(field, value, words):
     with pytest.raises(CellError) as error:

@@ -220,6 +220,7 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
                              knots=(knots[0], knots[1], knots[2]),
                              aim=reader.number("optimiser.aim", positive=True, max_value=1.0),
                              iterations=reader.integer("optimiser.iterations", min_value=1),
+                             tilt_iterations=reader.integer("optimiser.tilt_iterations", min_value=1),
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),
                              tube_window_knots=reader.integer("optimiser.tube_window_knots", min_value=1),
                              tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0))

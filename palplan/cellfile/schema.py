@@ -125,6 +125,7 @@ class OptimiserSettings:
     knots: tuple[int, int, int]  # intervals of the retreat, the transit and the approach
     aim: float  # fraction of every limit the program aims at
     iterations: int  # IPOPT's iterations at most, per program
+    tilt_iterations: int  # the same for the programs where the tool may tilt
     tube_margin: float  # m: kept from the room inside the tube around the timing's law
     tube_window_knots: int  # the tube around the collisions: the knots this near one
     tube_rounds: int  # programs solved again, each with the tube around its predecessor's collisions too

@@ -329,8 +329,12 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
         program.start(variable, np.array(guess[name]).T)
     program.start(durations, np.array([[next(s[2] - s[1] for s in begin.spans if s[0] == kind)] for kind, _ in phases]))
-    shape = (tuple(phases), tuple(knots), cell.optimiser.iterations)  # what makes every expression
-    solution = program.solve(ca.sum1(durations), cell.optimiser.iterations, tools.solvers, shape)
+    # the tilted program converges more slowly (at the default cell's 150 iterations its laws came
+    # to 20.21 s, at 300 to 20.12 s, at 500 to 20.12 s): its own count, and its own solvers
+    tilted = not level >= {kind for kind, _ in phases}
+    iterations = cell.optimiser.tilt_iterations if tilted else cell.optimiser.iterations
+    shape = (tuple(phases), tuple(knots), iterations)  # what makes every expression
+    solution = program.solve(ca.sum1(durations), iterations, tools.solvers, shape)
     return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
                     *(list(solution(value).T) for value in (x, v, a, u)))
 
