@@ -247,7 +247,7 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         program.bound(variable, np.where(np.isin(range(dof), own), -limit, -math.inf),
                       np.where(np.isin(range(dof), own), limit, math.inf))
         program.constrain(joint_value[4, :], -limit[4], limit[4])
-    ends = subspace_coordinates(np.array([motion.start.q, motion.end.q]), c)
+    ends = _coordinates(np.array([motion.start.q, motion.end.q]), c)
     # at rest at both ends (A4 and the bend at the end follow from a level approach's start)
     for column, rest, rows in ((0, ends[0], range(dof)), (n, ends[1], own if phases[-1][0] in level else range(dof))):
         for row in rows:
@@ -275,54 +275,11 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         for at, interval in (([k for k in knots if k > 0], -1), ([k for k in knots if k < n], 0)):
             box_jerk = tools.jerk.map(len(at))(qx[:, at], qv[:, at], qa[:, at], qu[:, [k + interval for k in at]])
             program.constrain(ca.sum1(box_jerk**2), -math.inf, limit_jerk)
-    length = cell.motion.approach_length + _LINE_EXTRA_M
-    near = _LINE_KNOT_SHARE * cell.motion.line_tolerance
-    axis = a1_axis_xy(robot)
     for kind, line_knots, rest_q in (("retreat", list(range(1, counts[0] + 1)), motion.start.q),
                                      ("approach", list(range(n - counts[-1], n)), motion.end.q)):
-        if getattr(motion, kind) is None:
-            continue
-        rest_tip = tool_positions(robot, rest_q[None])[0]
-        outward_xy = (rest_tip[:2] - axis) / np.linalg.norm(rest_tip[:2] - axis)
-        # the motion's own values are parameters: one solver serves every motion of the shape
-        rest = program.parameter(f"{kind} rest", rest_tip)
-        outward = program.parameter(f"{kind} outward", outward_xy)
-        tip = tools.position.map(len(line_knots))(qx[:, line_knots])
-        # the tool tip near the vertical through the rest; tilting within the limit, the tool lets
-        # A1 and the arm begin (or end) their transit moves on the line, where holding them to the
-        # vertical costs them tens of ms (bounds.py's note). In rows of the joints' own scale,
-        # which IPOPT solves reliably: the tip's offset along A1's radius nil, across it within a
-        # share of the tolerance
-        offset = tip[:2, :] - ca.repmat(rest[:2], 1, len(line_knots))
-        radius = float(np.linalg.norm(rest_tip[:2] - axis))
-        program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2), radius**2, radius**2)
-        # (on a level line, A1 within the turn that moves the tip that far across: a bound, which
-        # IPOPT holds more reliably than the row)
-        across_limit = math.inf if kind in level else near
-        program.constrain(ca.horzcat(-outward[1], outward[0]) @ offset, -across_limit, across_limit)
-        if kind in level:
-            turn = near / radius
-            for k in line_knots:
-                program.bound_at(x, k, 0, rest_q[0] - turn, rest_q[0] + turn)
-        top = len(line_knots) - 1 if kind == "retreat" else 0
-        program.constrain(tip[2, top] - rest[2], length, math.inf)
-        for k in line_knots:
-            program.fix(x, k, 5, rest_q[5])  # A6 still: a box turning on its line would sweep into the next stack
-    # the phases in `level` in the level sub-space: A4 and the bend nil from the first knot of
-    # each run of them on, their jerks nil over it (no more: the integrator does the rest, and a
-    # value fixed twice over makes the program degenerate)
-    first, previous = 0, False
-    for kind, count in phases:
-        if kind in level:
-            if not previous:
-                for variable in (x, v, a):
-                    program.fix(variable, first, 3, 0.0)
-                    program.fix(variable, first, 4, 0.0)
-            for k in range(first, first + count):
-                program.fix(u, k, 3, 0.0)
-                program.fix(u, k, 4, 0.0)
-        previous = kind in level
-        first += count
+        if getattr(motion, kind) is not None:
+            _line_rows(program, robot, cell, tools, x, qx, kind, line_knots, rest_q, kind in level)
+    _level_rows(program, phases, level, x, v, a, u)
     _tube(program, cell, subspace, timed, checks, phases, x, tube)
     begin = timed if warm is None else warm
     guess = _guess(cell, subspace, begin, phases)
@@ -339,12 +296,62 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
                     *(list(solution(value).T) for value in (x, v, a, u)))
 
 
+def _line_rows(program: _Program, robot: RobotModel, cell: Cell, tools: ToolExpressions, x: ca.MX, qx: ca.MX,
+               kind: str, line_knots: list[int], rest_q: np.ndarray, level: bool) -> None:
+    """A line's rows at its knots (the rest's own excluded): the tool tip near the vertical
+    through the rest and the line long enough, A6 still. Tilting within the limit, the tool lets
+    A1 and the arm begin (or end) their transit moves on the line, where holding them to the
+    vertical costs them tens of ms (bounds.py's note)."""
+    axis = a1_axis_xy(robot)
+    rest_tip = tool_positions(robot, rest_q[None])[0]
+    radius = float(np.linalg.norm(rest_tip[:2] - axis))
+    # the motion's own values are parameters: one solver serves every motion of the shape
+    rest = program.parameter(f"{kind} rest", rest_tip)
+    outward = program.parameter(f"{kind} outward", (rest_tip[:2] - axis) / radius)
+    tip = tools.position.map(len(line_knots))(qx[:, line_knots])
+    # in rows IPOPT solves reliably: the tip at the rest's distance from A1's axis, and across
+    # that radius within a share of the tolerance (on a level line, A1 within the turn that moves
+    # the tip that far: a bound, which IPOPT holds more reliably than the row)
+    program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2), radius**2, radius**2)
+    near = _LINE_KNOT_SHARE * cell.motion.line_tolerance
+    across = math.inf if level else near
+    offset = tip[:2, :] - ca.repmat(rest[:2], 1, len(line_knots))
+    program.constrain(ca.horzcat(-outward[1], outward[0]) @ offset, -across, across)
+    if level:
+        turn = near / radius
+        for k in line_knots:
+            program.bound_at(x, k, 0, rest_q[0] - turn, rest_q[0] + turn)
+    top = len(line_knots) - 1 if kind == "retreat" else 0
+    program.constrain(tip[2, top] - rest[2], cell.motion.approach_length + _LINE_EXTRA_M, math.inf)
+    for k in line_knots:
+        program.fix(x, k, 5, rest_q[5])  # A6 still: a box turning on its line would sweep into the next stack
+
+
+def _level_rows(program: _Program, phases: list[tuple[str, int]], level: frozenset[str], x: ca.MX, v: ca.MX,
+                a: ca.MX, u: ca.MX) -> None:
+    """The phases in `level` in the level sub-space: A4 and the bend nil from the first knot of
+    each run of them on, their jerks nil over it (no more: the integrator does the rest, and a
+    value fixed twice over makes the program degenerate)."""
+    first, previous = 0, False
+    for kind, count in phases:
+        if kind in level:
+            if not previous:
+                for variable in (x, v, a):
+                    program.fix(variable, first, 3, 0.0)
+                    program.fix(variable, first, 4, 0.0)
+            for k in range(first, first + count):
+                program.fix(u, k, 3, 0.0)
+                program.fix(u, k, 4, 0.0)
+        previous = kind in level
+        first += count
+
+
 def _joints(values: ca.MX, offset: float) -> ca.MX:
     """The joints (or their rates, offset 0) of the program's coordinates (_solve's note)."""
     return ca.vertcat(values[:4, :], offset - values[1, :] - values[2, :] + values[4, :], values[5, :])
 
 
-def subspace_coordinates(q: np.ndarray, pitch_sum: float) -> np.ndarray:
+def _coordinates(q: np.ndarray, pitch_sum: float) -> np.ndarray:
     """(K, 6) joint values as the program's coordinates: A5 replaced by its bend off the level
     sub-space (A5 + A2 + A3 - c)."""
     out = np.array(q, dtype=float)
@@ -373,7 +380,7 @@ def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMo
     room = np.full(count - 1, math.inf)
     for i in knots:
         room[i - 1] = checks.transit_room(centres[:, i - 1])
-    centres = subspace_coordinates(centres.T, subspace.pitch_sum).T
+    centres = _coordinates(centres.T, subspace.pitch_sum).T
     radii = checks.radii
     weights = np.array([radii[0], radii[1] + radii[4], radii[2] + radii[4], radii[3], radii[4], radii[5]])
     # at least the margin itself: where the law runs at the edge of the world a knot held to it
@@ -400,7 +407,7 @@ def _guess(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list
     times = np.arange(len(timed.positions)) * cell.motion.sample_period
 
     def at(values: np.ndarray, offset: float) -> list[np.ndarray]:
-        coordinates = subspace_coordinates(values, offset)
+        coordinates = _coordinates(values, offset)
         return list(np.column_stack([np.interp(knot_times, times, value) for value in coordinates.T]))
 
     a = at(timed.accelerations, 0.0)
