@@ -219,6 +219,7 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
     return OptimiserSettings(enabled=reader.boolean("optimiser.enabled"), tilt=reader.boolean("optimiser.tilt"),
                              knots=(knots[0], knots[1], knots[2]),
                              aim=reader.number("optimiser.aim", positive=True, max_value=1.0),
+                             tilt_aim=reader.number("optimiser.tilt_aim", positive=True, max_value=1.0),
                              iterations=reader.integer("optimiser.iterations", min_value=1),
                              tilt_iterations=reader.integer("optimiser.tilt_iterations", min_value=1),
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),

@@ -124,6 +124,7 @@ class OptimiserSettings:
     tilt: bool  # a second program per motion, the tool free to tilt within the limit
     knots: tuple[int, int, int]  # intervals of the retreat, the transit and the approach
     aim: float  # fraction of every limit the program aims at
+    tilt_aim: float  # fraction of the tilt limit it aims at (the tool tilts further between the knots)
     iterations: int  # IPOPT's iterations at most, per program
     tilt_iterations: int  # the same for the programs where the tool may tilt
     tube_margin: float  # m: kept from the room inside the tube around the timing's law

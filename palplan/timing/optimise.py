@@ -6,7 +6,7 @@ as its bend off the level sub-space, _solve's note) as a jerk-controlled triple 
 three phases, retreat, transit and approach, each of its own duration, the total minimised, with:
 - the joints' positions within their ranges, and their speed, acceleration and jerk within `aim`
   of their limits, at every knot, the jerk exactly (it is piecewise constant);
-- the tool within the tilt limit (0.95 of it) at every knot: the box upright;
+- the tool within `tilt_aim` of the tilt limit at every knot: the box upright;
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
 - on the lines, the tool tip at the rest pose's distance from A1's axis and within a fifth of the
@@ -59,7 +59,6 @@ _LINE_XY_SHARE = 0.8  # of it: how near the vertical through the rest a line's s
 _RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
 # and the samples between the knots go a little beyond them where a range binds
 _SHORTEST_PHASE_S = 0.05
-_TILT_AIM = 0.95  # of the tilt limit, at the knots: between them the tool tilts a little further
 _WRIST_TILTS = 2.0  # A4 and A5's bend off the level sub-space within this many tilt limits
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
@@ -262,7 +261,7 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     program.constrain(a[:, 1:] - (a0 + step * u), 0.0, 0.0)
     # the tool within the tilt limit at every knot: the box upright wherever it is held, and on
     # every line (what the bound assumes)
-    tilt = math.sin(_TILT_AIM * cell.motion.tilt_max)
+    tilt = math.sin(cell.optimiser.tilt_aim * cell.motion.tilt_max)
     program.constrain(ca.sum1(tools.across.map(n + 1)(qx) ** 2), -math.inf, tilt**2)
     knots = list(range(n + 1)) if motion.held is not None else (
         list(range(n - ARRIVAL_SAMPLES, n + 1)) if motion.end.kind == "grasp" else [])

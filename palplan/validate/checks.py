@@ -221,8 +221,7 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     seen: set[tuple] = set()
     unique: list[tuple[Scene, int, int]] = []
     for seg in traj.segments:
-        k0 = int(round(seg.start / traj.period))
-        k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+        k0, k1 = _sample_range(traj, seg)
         # the same samples among the same geometry (the next pallet's boxes stand where this
         # pallet's did) have the same distances: measured once
         key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
@@ -249,6 +248,11 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
                        "allowed touches excluded")
 
 
+def _sample_range(traj: Trajectory, seg) -> tuple[int, int]:
+    """The first and last sample of a segment."""
+    return int(round(seg.start / traj.period)), min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+
+
 def touch_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> CheckResult:
     """An allowed touch (the held box on its support, the gripper on the box it takes or leaves,
     along a vertical line) is a touch, not an overlap: the clearance check skips those pairs, so a
@@ -263,8 +267,7 @@ def touch_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
         obstacles = exact.obstacles(seg.scene, tasks)
         pairs = [(body, obstacle) for body, obstacle in sorted(seg.scene.touching) if obstacle in obstacles]
         bodies = sorted({body for body, _ in pairs})
-        k0 = int(round(seg.start / traj.period))
-        k1 = min(int(round(seg.end / traj.period)), len(traj.times) - 1)
+        k0, k1 = _sample_range(traj, seg)
         for k in range(k0, k1 + 1):
             exact.place(traj.positions[k], bodies, with_self=False)
             for body, obstacle in pairs:
