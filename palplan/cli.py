@@ -25,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--optimise", action="store_true",
                       help="optimise each motion's law in joint space too (the cell's [optimiser], IPOPT): "
                            "a shorter trajectory (about 6 %%) for 15-20x the planning time")
+    _set_option(plan, "set a field of the cell file for this plan, FIELD as the errors name it and VALUE "
+                      "in TOML (--set motion.tilt_max_deg=1.5 --set optimiser.tilt=false); recorded with "
+                      "the trajectory, whose validation then uses it too")
     _file_command(sub, "export-mcap", "write a Foxglove MCAP of a palplan trajectory",
                   "MCAP file (default: beside the trajectory, .mcap)")
     _file_command(sub, "plot", "write PNG plots of a trajectory", "folder for the PNG files", out_required=True)
@@ -34,7 +37,29 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("trajectory", help="trajectory CSV (t,q1..q6[,qd..,qdd..][,box]) or palplan JSON")
     validate.add_argument("--cell", help="cell description (default: the one recorded with the trajectory)")
     validate.add_argument("--json", action="store_true", help="print the report as one JSON document")
+    _set_option(validate, "set a field of the cell for this check, on top of those the plan recorded "
+                          "(with --cell: of that file as it is), e.g. --set motion.tilt_max_deg=1.5")
     return parser
+
+
+def _set_option(command: argparse.ArgumentParser, help_text: str) -> None:
+    command.add_argument("--set", dest="edits", action="append", type=_cell_edit, default=[],
+                         metavar="FIELD=VALUE", help=help_text)
+
+
+def _cell_edit(text: str) -> tuple[str, object]:
+    """FIELD=VALUE, the value a TOML value (1.5, true, [0.4, 0.3, 0.1], "name"), or else the text
+    itself as a string (--set cell.name=mine)."""
+    import tomllib
+
+    field, equals, value = text.partition("=")
+    field, value = field.strip(), value.strip()
+    if not equals or not field or not value:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE, got {text!r}")
+    try:
+        return field, tomllib.loads(f"value = {value}")["value"]
+    except tomllib.TOMLDecodeError:
+        return field, value
 
 
 def _positive_int(text: str) -> int:
@@ -60,8 +85,8 @@ def _plan(args: argparse.Namespace) -> int:
     from palplan.export.bundle import planned_files
 
     began = time.perf_counter()
-    edits = {"optimiser.enabled": True} if args.optimise else None
-    result, files = planned_files(args.cell, args.pallets, __version__, edits=edits)
+    edits = dict(args.edits) | ({"optimiser.enabled": True} if args.optimise else {})
+    result, files = planned_files(args.cell, args.pallets, __version__, edits=edits or None)
     traj = result.trajectory
     summary = result.summary()
     target = Path(args.out) / (result.cell.name if args.pallets == 1 else f"{result.cell.name}-{args.pallets}-pallets")
@@ -130,7 +155,7 @@ def _validate(args: argparse.Namespace) -> int:
     from palplan.validate.report import report_json, report_text
     from palplan.validate.run import validate_file
 
-    report = validate_file(args.trajectory, args.cell)
+    report = validate_file(args.trajectory, args.cell, dict(args.edits))
     print(report_json(report) if args.json else report_text(report))
     return 0 if report.ok else 1
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from palplan.cellfile import load_cell
-from palplan.cli import main
+from palplan.cli import build_parser, main
 from palplan.errors import CellError
 from palplan.variants import load_variants
 from tests.conftest import DEFAULT_CELL, ROOT
@@ -44,6 +44,32 @@ def test_cli_exits_2_on_a_bad_cell_and_writes_nothing(cell_copy, tmp_path, capsy
     out = tmp_path / "out"
     assert main(["plan", str(cell_copy), "--out", str(out)]) == 2
     assert "planner.seed" in capsys.readouterr().err
+    assert not out.exists() or not any(out.rglob("*"))
+
+
+@pytest.mark.parametrize("text, edit", [
+    ("optimiser.tilt=false", ("optimiser.tilt", False)),
+    ("motion.tilt_max_deg = 1.5", ("motion.tilt_max_deg", 1.5)),
+    ("optimiser.knots=[10, 50, 10]", ("optimiser.knots", [10, 50, 10])),
+    ('cell.name="two words"', ("cell.name", "two words")),
+    ("cell.name=mine", ("cell.name", "mine")),  # not TOML: the text itself
+])
+def test_set_reads_a_field_and_a_toml_value(text, edit):
+    args = build_parser().parse_args(["plan", "cell.toml", "--set", text, "--set", "planner.seed=3"])
+    assert args.edits == [edit, ("planner.seed", 3)]
+
+
+@pytest.mark.parametrize("text", ["motion.tilt_max_deg", "=1.5", "motion.tilt_max_deg="])
+def test_set_without_a_field_or_a_value_is_a_usage_error(text, capsys):
+    with pytest.raises(SystemExit) as info:
+        build_parser().parse_args(["plan", "cell.toml", "--set", text])
+    assert info.value.code == 2 and "FIELD=VALUE" in capsys.readouterr().err
+
+
+def test_set_of_a_field_the_file_lacks_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", str(DEFAULT_CELL), "--out", str(out), "--set", "motion.tilt_max=2"]) == 2
+    assert "motion.tilt_max: cannot be edited: no such field in the file" in capsys.readouterr().err
     assert not out.exists() or not any(out.rglob("*"))
 
 

@@ -194,14 +194,18 @@ def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
 
 
 def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path, plan_json):
-    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise"]) == 0
+    """The command end to end, the tool held level (--set optimiser.tilt=false: the tilted programs
+    take 4x the time; test_a_held_box_tilts_within_the_limit_where_that_is_quicker checks one)."""
+    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise", "--set", "optimiser.tilt=false"]) == 0
     optimised_json = json.loads((tmp_path / "default" / "trajectory.json").read_text())
     assert optimised_json["summary"]["duration_s"] < plan_json["summary"]["duration_s"] - 0.3
-    assert optimised_json["cell"]["edits"] == {"optimiser.enabled": True}  # the provenance: not the file as it is
+    # the provenance: not the file as it is
+    assert optimised_json["cell"]["edits"] == {"optimiser.enabled": True, "optimiser.tilt": False}
     assert plan_json["cell"]["edits"] == {}
     for name in ("trajectory.csv", "trajectory.json"):
-        report = validate_file(str(tmp_path / "default" / name), str(DEFAULT_CELL))
-        assert report.ok, [c.line() for c in report.checks if not c.ok]
+        for cell in (None, str(DEFAULT_CELL)):  # with the recorded edits, and with the file as it is
+            report = validate_file(str(tmp_path / "default" / name), cell)
+            assert report.ok, [c.line() for c in report.checks if not c.ok]
 
 
 @pytest.mark.parametrize("field, value, words", [

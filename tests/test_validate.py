@@ -53,6 +53,32 @@ def test_clean_plan_passes_and_exits_0(plan_dir, capsys):
     assert document["ok"] and {c["name"] for c in document["checks"]} >= {"joint jerk", "clearance", "box tilt"}
 
 
+def test_a_plan_is_checked_under_the_edits_it_recorded_unless_told_otherwise(plan_dir, tmp_path, capsys):
+    """A plan made with `palplan plan --set` records its edits; validating it against its recorded
+    cell applies them (the limits it was planned under), --set on top of them, and --cell names a
+    file as it is. Here the recorded box acceleration limit is 0.9 of the plan's own peak."""
+    def box_acceleration(report):
+        return next(c for c in report.checks if c.name == "box acceleration")
+
+    peak = box_acceleration(validate_file(str(plan_dir / "trajectory.json"))).worst
+    document = json.loads((plan_dir / "trajectory.json").read_text())
+    document["cell"]["edits"] = {"motion.box_acceleration_max_m_s2": 0.9 * peak}
+    edited = tmp_path / "trajectory.json"
+    edited.write_text(json.dumps(document))
+    recorded = validate_file(str(edited))
+    check = box_acceleration(recorded)
+    assert not check.ok and check.limit == pytest.approx(0.9 * peak) and check.worst == pytest.approx(peak)
+    assert "motion.box_acceleration_max_m_s2" in recorded.cell_path
+    assert {c.name for c in recorded.checks if not c.ok} == {"box acceleration"}
+    assert validate_file(str(edited), str(DEFAULT_CELL)).ok
+    assert main(["validate", str(edited), "--set", f"motion.box_acceleration_max_m_s2={1.01 * peak}"]) == 0
+    assert main(["validate", str(edited), "--cell", str(DEFAULT_CELL), "--set",
+                 f"motion.box_acceleration_max_m_s2={0.99 * peak}"]) == 1
+    assert "FAIL  box acceleration" in capsys.readouterr().out
+    assert main(["validate", str(edited), "--set", "motion.box_acceleration_max_m_s2=fast"]) == 2
+    assert "motion.box_acceleration_max_m_s2: must be a number" in capsys.readouterr().err
+
+
 def test_hand_written_positions_only(plan_csv, tmp_path):
     header, data = plan_csv
     keep = [header.index(c) for c in ["t", "q1", "q2", "q3", "q4", "q5", "q6", "box"]]

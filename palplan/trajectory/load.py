@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from palplan.cellfile.load import load_cell
 from palplan.cellfile.pattern import BoxTask, box_tasks, pallets_in
 from palplan.cellfile.schema import Cell
 from palplan.errors import TrajectoryReadError
 from palplan.robot.model import RobotModel, load_robot
 from palplan.types import Trajectory
 from palplan.validate.read import read_trajectory
-from palplan.validate.run import resolve_cell, structure_checks, trajectory_from_raw
+from palplan.validate.run import load_trajectory_cell, structure_checks, trajectory_from_raw
 
 
 @dataclass
@@ -25,9 +24,10 @@ class LoadedTrajectory:
 
 
 def load_trajectory_file(path: str, cell_path: str | None = None) -> LoadedTrajectory:
-    """Raises TrajectoryReadError when the file is not a sound trajectory (run `palplan validate`)."""
+    """With `cell_path`, else the recorded cell and its recorded edits (validate.run.resolve_edits).
+    Raises TrajectoryReadError when the file is not a sound trajectory (run `palplan validate`)."""
     raw = read_trajectory(path)
-    cell = load_cell(resolve_cell(raw, cell_path))
+    cell = load_trajectory_cell(raw, cell_path)
     robot = load_robot(cell)
     broken = [c for c in structure_checks(raw, cell) if not c.ok]
     if broken:

@@ -118,15 +118,8 @@ def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
     """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json)."""
     if cell_path:
         return cell_path
-    metadata = raw.metadata
-    if metadata is None:
-        sibling = Path(raw.path).with_suffix(".json")
-        if sibling.exists():
-            try:
-                metadata = read_trajectory(str(sibling)).metadata
-            except TrajectoryReadError:
-                metadata = None
-    recorded = (metadata or {}).get("cell", {}).get("file") if isinstance(metadata, dict) else None
+    metadata = _recorded_metadata(raw)
+    recorded = (metadata or {}).get("cell", {}).get("file")
     if not recorded:
         raise TrajectoryReadError(f"{raw.path}: no cell recorded with it; name one with --cell")
     # recorded as given to `palplan plan`: relative to where it ran, which is often a parent
@@ -137,11 +130,43 @@ def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
     return str(recorded)
 
 
-def validate_file(trajectory_path: str, cell_path: str | None = None) -> ValidationReport:
-    """Raises TrajectoryReadError or CellError when the files cannot be read (exit 2)."""
+def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None) -> dict:
+    """The cell's edits to check against: with --cell, `edits` only (the cell named as it is);
+    else those recorded with the plan (`palplan plan --set`, --optimise), then `edits` on top,
+    so a plan is checked against the limits it was planned under unless told otherwise."""
+    recorded = {}
+    if not cell_path:
+        cell = (_recorded_metadata(raw) or {}).get("cell", {})
+        recorded = (cell.get("edits") or {}) if isinstance(cell, dict) else {}
+        if not isinstance(recorded, dict):
+            raise TrajectoryReadError(f"{raw.path}: cell.edits is not a table of fields and values")
+    return {**recorded, **(edits or {})}
+
+
+def load_trajectory_cell(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None) -> Cell:
+    """The cell a trajectory is read and checked with (resolve_cell, resolve_edits)."""
+    return load_cell(resolve_cell(raw, cell_path), resolve_edits(raw, cell_path, edits) or None)
+
+
+def _recorded_metadata(raw: RawTrajectory) -> dict | None:
+    """The JSON's metadata, or a CSV's sibling trajectory.json's."""
+    metadata = raw.metadata
+    if metadata is None:
+        sibling = Path(raw.path).with_suffix(".json")
+        if sibling.exists():
+            try:
+                metadata = read_trajectory(str(sibling)).metadata
+            except TrajectoryReadError:
+                metadata = None
+    return metadata if isinstance(metadata, dict) else None
+
+
+def validate_file(trajectory_path: str, cell_path: str | None = None, edits: dict | None = None) -> ValidationReport:
+    """Against `cell_path` (else the recorded cell), with `edits` of its fields (resolve_edits).
+    Raises TrajectoryReadError or CellError when the files cannot be read (exit 2)."""
     raw = read_trajectory(trajectory_path)
-    resolved = resolve_cell(raw, cell_path)
-    cell = load_cell(resolved)
+    cell = load_trajectory_cell(raw, cell_path, edits)
+    resolved = cell.path + "".join(f" {field}={value!r}" for field, value in cell.edits)
     robot = load_robot(cell)
     structure = structure_checks(raw, cell)
     count = len(raw.rows)
