@@ -84,9 +84,9 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
     assert np.allclose(law.positions[0], motion.start.q, atol=1e-9)
     assert np.allclose(law.positions[-1], motion.end.q, atol=1e-9)
     assert [s[0] for s in law.spans] == [s[0] for s in timed.spans]
-    # on its lines the tool stays within 0.8 of the line tolerance of the vertical through the
-    # rest (0.4 mm), and A1 turns there more than it drifts between knots where it is held
-    # (0.07-0.09 mrad on this motion)
+    # on its lines the tool stays within line_sample_share (0.8) of the line tolerance of the
+    # vertical through the rest (0.4 mm), and A1 turns there more than it drifts between knots
+    # where it is held (0.07-0.09 mrad on this motion)
     period, tolerance = default_plan.cell.motion.sample_period, default_plan.cell.motion.line_tolerance
     for kind, t0, t1 in law.spans:
         if kind == "transit":
@@ -95,7 +95,7 @@ def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_
         states = law.positions[int(round(t0 / period)):int(round(t1 / period)) + 1]
         off = np.linalg.norm(tool_positions(default_plan.robot, states)[:, :2]
                              - tool_positions(default_plan.robot, rest[None])[0, :2], axis=1)
-        assert float(np.max(off)) <= 0.8 * tolerance
+        assert float(np.max(off)) <= default_plan.cell.optimiser.line_sample_share * tolerance
         assert float(np.max(np.abs(states[:, 0] - rest[0]))) > 1.2e-4
     again = optimise(motion, timed)  # the solver built for the first, reused: the same samples
     assert np.array_equal(again.positions, law.positions)
@@ -132,7 +132,8 @@ def test_a_held_box_tilts_within_the_limit_where_that_is_quicker(default_plan):
         rest = tool_positions(robot, (motion.start.q if kind == "retreat" else motion.end.q)[None])[0]
         k0, k1 = int(round(t0 / period)), int(round(t1 / period)) + 1
         tips = poses[k0:k1, :3, 3]
-        assert float(np.max(np.linalg.norm(tips[:, :2] - rest[:2], axis=1))) <= 0.8 * cell.motion.line_tolerance
+        off = np.linalg.norm(tips[:, :2] - rest[:2], axis=1)
+        assert float(np.max(off)) <= cell.optimiser.line_sample_share * cell.motion.line_tolerance
         assert np.all(tips[:, 2] - rest[2] >= lever * np.sin(tilt[k0:k1]) - cell.motion.touch_overlap_max)
     laws = list(default_plan.laws)
     laws[index] = law
@@ -217,6 +218,12 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     ("optimiser.iterations", 0, "at least 1"),
     ("optimiser.tilt_iterations", 0, "at least 1"),
     ("optimiser.tilt", "yes", "true or false"),
+    ("optimiser.line_knot_share", 0.0, "optimiser.line_knot_share"),
+    ("optimiser.line_sample_share", 1.5, "at most"),
+    ("optimiser.line_extra_m", -0.001, "optimiser.line_extra_m"),
+    ("optimiser.range_inset_rad", -1.0, "optimiser.range_inset_rad"),
+    ("optimiser.shortest_phase_s", 0.0, "optimiser.shortest_phase_s"),
+    ("optimiser.wrist_tilts", 0.5, "at least 1"),
 ])
 def test_bad_optimiser_settings_are_named(field, value, words):
     with pytest.raises(CellError) as error:

@@ -224,7 +224,14 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
                              tilt_iterations=reader.integer("optimiser.tilt_iterations", min_value=1),
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),
                              tube_window_knots=reader.integer("optimiser.tube_window_knots", min_value=1),
-                             tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0))
+                             tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0),
+                             line_extra=reader.number("optimiser.line_extra_m", min_value=0.0),
+                             line_knot_share=reader.number("optimiser.line_knot_share", positive=True, max_value=1.0),
+                             line_sample_share=reader.number("optimiser.line_sample_share", positive=True,
+                                                             max_value=1.0),
+                             range_inset=reader.number("optimiser.range_inset_rad", min_value=0.0),
+                             shortest_phase=reader.number("optimiser.shortest_phase_s", positive=True),
+                             wrist_tilts=reader.number("optimiser.wrist_tilts", min_value=1.0))
 
 
 def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None:

@@ -9,9 +9,10 @@ three phases, retreat, transit and approach, each of its own duration, the total
 - the tool within `tilt_aim` of the tilt limit at every knot: the box upright;
 - the box's acceleration and jerk (their norms) at every knot where it counts (held, or the last
   knots before a grasp: fit.motion_ratios);
-- on the lines, the tool tip at the rest pose's distance from A1's axis and within a fifth of the
-  line tolerance of the vertical across it, and A6 still (a box turning on its line would sweep
-  into the next stack), the line at least the spec's length plus 2 mm. The tool tilting within
+- on the lines, the tool tip at the rest pose's distance from A1's axis and within
+  `line_knot_share` of the line tolerance of the vertical across it, and A6 still (a box turning
+  on its line would sweep into the next stack), the line at least the spec's length plus
+  `line_extra_m`. The tool tilting within
   the limit there lets A1 and the arm begin (or end) their transit moves on the line;
 - A5 where the wrist clears the forearm in the check's world, less the tube's margin
   (collision/wrist.py: in the level sub-space a joint bound, whatever the arm's posture).
@@ -53,13 +54,6 @@ from palplan.robot.model import RobotModel
 from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 
-_LINE_EXTRA_M = 0.002  # the lines a little longer than the spec's minimum: the knots' heights are exact
-_LINE_KNOT_SHARE = 0.2  # of the cell's line tolerance: how far a line's knots may lie from the vertical
-_LINE_XY_SHARE = 0.8  # of it: how near the vertical through the rest a line's samples stay (between the knots too)
-_RANGE_INSET_RAD = 1e-3  # the knots this far inside the joints' ranges: IPOPT holds its bounds to 1e-4,
-# and the samples between the knots go a little beyond them where a range binds
-_SHORTEST_PHASE_S = 0.05
-_WRIST_TILTS = 2.0  # A4 and A5's bend off the level sub-space within this many tilt limits
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
 
@@ -217,7 +211,7 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     counts = [count for _, count in phases]
     n, dof = sum(counts), robot.dof
     program = _Program()
-    durations = program.variable("T", (len(phases), 1), lower=_SHORTEST_PHASE_S)
+    durations = program.variable("T", (len(phases), 1), lower=cell.optimiser.shortest_phase)
     x, v, a = (program.variable(name, (dof, n + 1)) for name in ("X", "V", "A"))
     u = program.variable("U", (dof, n))
     c = subspace.pitch_sum
@@ -228,8 +222,8 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     # the joints' ranges at the knots (the samples between them are measured by the verdict), and
     # the rest states' values, held exactly, where they lie in the inset
     rests = np.array([motion.start.q, motion.end.q])
-    lower = np.minimum(robot.lower + _RANGE_INSET_RAD, rests.min(axis=0))
-    upper = np.maximum(robot.upper - _RANGE_INSET_RAD, rests.max(axis=0))
+    lower = np.minimum(robot.lower + cell.optimiser.range_inset, rests.min(axis=0))
+    upper = np.maximum(robot.upper - cell.optimiser.range_inset, rests.max(axis=0))
     # A5 where the wrist clears the forearm (a bend that folds the gripper onto link_4 is a joint
     # bound, not a place: no tube answers it well; measured in the level sub-space, which the
     # tilt limit keeps A4 near)
@@ -238,7 +232,7 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
         lower[4], upper[4] = clear_range(a5, room - cell.optimiser.tube_margin, list(rests[:, 4]), lower[4], upper[4])
     # A4 and the bend within a few tilts (a tilt by t is a bend by t with A4 at 0, or an A4 of
     # t over the sine of the tool's angle to the forearm)
-    wrist = _WRIST_TILTS * cell.motion.tilt_max
+    wrist = cell.optimiser.wrist_tilts * cell.motion.tilt_max
     own = [0, 1, 2, 3, 5]  # rows that are joints
     program.bound(x, np.r_[lower[:3], -wrist, -wrist, lower[5]], np.r_[upper[:3], wrist, wrist, upper[5]])
     program.constrain(qx[4, :], lower[4], upper[4])
@@ -312,7 +306,7 @@ def _line_rows(program: _Program, robot: RobotModel, cell: Cell, tools: ToolExpr
     # that radius within a share of the tolerance (on a level line, A1 within the turn that moves
     # the tip that far: a bound, which IPOPT holds more reliably than the row)
     program.constrain(ca.sum1((tip[:2, :] - ca.repmat(ca.DM(axis), 1, len(line_knots))) ** 2), radius**2, radius**2)
-    near = _LINE_KNOT_SHARE * cell.motion.line_tolerance
+    near = cell.optimiser.line_knot_share * cell.motion.line_tolerance
     across = math.inf if level else near
     offset = tip[:2, :] - ca.repmat(rest[:2], 1, len(line_knots))
     program.constrain(ca.horzcat(-outward[1], outward[0]) @ offset, -across, across)
@@ -321,7 +315,7 @@ def _line_rows(program: _Program, robot: RobotModel, cell: Cell, tools: ToolExpr
         for k in line_knots:
             program.bound_at(x, k, 0, rest_q[0] - turn, rest_q[0] + turn)
     top = len(line_knots) - 1 if kind == "retreat" else 0
-    program.constrain(tip[2, top] - rest[2], cell.motion.approach_length + _LINE_EXTRA_M, math.inf)
+    program.constrain(tip[2, top] - rest[2], cell.motion.approach_length + cell.optimiser.line_extra, math.inf)
     for k in line_knots:
         program.fix(x, k, 5, rest_q[5])  # A6 still: a box turning on its line would sweep into the next stack
 
@@ -345,9 +339,13 @@ def _level_rows(program: _Program, phases: list[tuple[str, int]], level: frozens
         first += count
 
 
-def _joints(values: ca.MX, offset: float) -> ca.MX:
-    """The joints (or their rates, offset 0) of the program's coordinates (_solve's note)."""
-    return ca.vertcat(values[:4, :], offset - values[1, :] - values[2, :] + values[4, :], values[5, :])
+def _joints(values, offset: float):
+    """The joints (or their rates, offset 0) of the program's coordinates (_solve's note), a
+    column each: CasADi values, or a numpy array (6, K)."""
+    a5 = offset - values[1, :] - values[2, :] + values[4, :]
+    if isinstance(values, np.ndarray):
+        return np.vstack([values[:4, :], a5, values[5, :]])
+    return ca.vertcat(values[:4, :], a5, values[5, :])
 
 
 def _coordinates(q: np.ndarray, pitch_sum: float) -> np.ndarray:
@@ -355,12 +353,6 @@ def _coordinates(q: np.ndarray, pitch_sum: float) -> np.ndarray:
     sub-space (A5 + A2 + A3 - c)."""
     out = np.array(q, dtype=float)
     out[:, 4] = q[:, 4] + q[:, 1] + q[:, 2] - pitch_sum
-    return out
-
-
-def _joint_values(y: np.ndarray, offset: float) -> np.ndarray:
-    out = np.array(y, dtype=float)
-    out[:, 4] = offset - y[:, 1] - y[:, 2] + y[:, 4]
     return out
 
 
@@ -435,8 +427,8 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
     for (kind, _), duration in zip(phases, durations):
         spans.append((kind, clock, clock + duration))
         clock += duration
-    return replace(timed, positions=_joint_values(q, subspace.pitch_sum), velocities=_joint_values(qd, 0.0),
-                   accelerations=_joint_values(qdd, 0.0), spans=tuple(spans), duration=total, peak_ratios={},
+    return replace(timed, positions=_joints(q.T, subspace.pitch_sum).T, velocities=_joints(qd.T, 0.0).T,
+                   accelerations=_joints(qdd.T, 0.0).T, spans=tuple(spans), duration=total, peak_ratios={},
                    clocked=False, optimised=True)
 
 
@@ -462,7 +454,7 @@ def _verdict(robot: RobotModel, cell: Cell, motion: MotionPath, law: TimedMotion
             rest = tool_positions(robot, (motion.start.q if kind == "retreat" else motion.end.q)[None])[0]
             tips = poses[first:last + 1, :3, 3]
             off = np.linalg.norm(tips[:, :2] - rest[:2], axis=1)
-            if float(np.max(off)) > _LINE_XY_SHARE * cell.motion.line_tolerance:
+            if float(np.max(off)) > cell.optimiser.line_sample_share * cell.motion.line_tolerance:
                 return "limits", none, None
             # the box's (or, less far across, the gripper's) lower edge above the rest's: a tilt
             # by t lowers it by at most the box's half diagonal times sin t, and the touch allowed
