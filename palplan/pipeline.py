@@ -102,6 +102,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
             states_free=lambda kind, states: checkers[kind].states_free(states),
             state_free=lambda kind, q: checkers[kind].valid(q),
             transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
+            transit_distances=lambda q: np.array([c[2] for c in transit.clearances(q)]) - inflate,
             radii=radii, max_step=max_step, wrist_room=wrist_room)
         return optimised(robot, cell, subspace, motion, timed, tools, checks)
 

@@ -21,7 +21,14 @@ from palplan.errors import CellError
 from palplan.pipeline import _optimiser, plan
 from palplan.planning.subspace import displacement_bounds, level_subspace
 from palplan.robot.kinematics import tool_poses, tool_positions
-from palplan.timing.optimise import optimised, symbolic_tool_position, tool_expressions
+from palplan.timing.optimise import (
+    OptimiserChecks,
+    _avoidance,
+    _coordinates,
+    optimised,
+    symbolic_tool_position,
+    tool_expressions,
+)
 from palplan.trajectory.assemble import assemble
 from palplan.validate.run import check_trajectory, validate_file
 from tests.conftest import DEFAULT_CELL
@@ -173,6 +180,54 @@ def test_a_law_that_collides_is_not_kept(default_plan):
     assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.sampled_from([5, 30, 55]))
+def test_the_rows_that_keep_a_law_apart_give_its_distances_nearby(default_plan, fractions, knot):
+    """_avoidance's rows about a law (motion 12's) for distances known in closed form: the tool
+    tip's from five spheres (pinocchio's FK). At a state displaced from the law's by up to 2 mrad
+    in each joint, the rows give the three nearest spheres' distances in the program's
+    coordinates (A5 as its bend), less the margin, within 20 um (a second-order error); the
+    knots not asked for get no rows."""
+    cell, robot = default_plan.cell, default_plan.robot
+    subspace = level_subspace(cell, robot)
+    timed = default_plan.laws[11]
+    centres = np.array([[0.3, 0.5, 1.2], [0.0, 0.2, 0.9], [0.6, 0.6, 1.0], [1.5, 1.5, 2.0], [-0.5, 0.4, 1.1]])
+
+    def distances(q: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(tool_positions(robot, q[None])[0] - centres, axis=1) - 0.1
+
+    checks = OptimiserChecks(states_free=None, state_free=None, transit_room=None, radii=np.ones(6), max_step=0.01,
+                             transit_distances=distances)
+    count = cell.optimiser.knots[1]
+    rows = _avoidance(cell, subspace, timed, checks, count, {knot}, previous=None)
+    assert np.all(np.isinf(np.delete(rows, knot - 1, axis=0)[:, :, 6]))
+    _, t0, t1 = next(span for span in timed.spans if span[0] == "transit")
+    times = np.arange(len(timed.positions)) * cell.motion.sample_period
+    q = np.array([np.interp(t0 + (t1 - t0) * knot / count, times, joint) for joint in timed.positions.T])
+    nearest = np.argsort(distances(q))[:cell.optimiser.avoid_pairs]
+    moved = q + 2e-3 * np.array(fractions)
+    x = _coordinates(moved[None], subspace.pitch_sum)[0]
+    given_by_rows = rows[knot - 1, :, :6] @ x - rows[knot - 1, :, 6]
+    assert np.allclose(given_by_rows, distances(moved)[nearest] - cell.optimiser.tube_margin, atol=2e-5)
+
+
+def test_a_law_that_collides_is_kept_apart_nearer_the_quicker_law(default_plan):
+    """Motion 12 (grasp box 6 -> release box 6), the tool level: the program's first law (1.474 s)
+    brings the box too near the stacks near its release. The tube around the timing's law then
+    gives 1.532 s; kept apart from the stacks from the law that collided, 1.491 s. The law kept is
+    free in the planner's world and the plan with it passes every check."""
+    cell, robot = default_plan.cell, default_plan.robot
+    level_only = replace(default_plan, cell=replace(cell, optimiser=replace(cell.optimiser, tilt=False)))
+    motion, timed = default_plan.motions[11], default_plan.laws[11]
+    law = _stage(level_only)[1](motion, timed)
+    assert law.optimised and law.duration < 1.52
+    laws = list(default_plan.laws)
+    laws[11] = law
+    trajectory = assemble(default_plan.motions, laws, default_plan.tasks, cell.motion.sample_period, cell.motion.dwell)
+    failed = [c.line() for c in check_trajectory(robot, cell, trajectory) if not c.ok]
+    assert not failed, failed
+
+
 def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
     """Motion 5 (release box 2 -> grasp box 3): its optimised law bends A5 to 1.80 rad where the
     timing's law stays under 1.64. With A5's range cut to 1.75 rad, the law is still optimised,
@@ -195,13 +250,15 @@ def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
 
 
 def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path, plan_json):
-    """The command end to end, the tool held level (--set optimiser.tilt=false: the tilted programs
-    take 4x the time; test_a_held_box_tilts_within_the_limit_where_that_is_quicker checks one)."""
-    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise", "--set", "optimiser.tilt=false"]) == 0
+    """The command end to end, the tool held level and no law kept apart (--set: the tilted
+    programs take 4x the time, and the laws kept apart add half; a test each checks them)."""
+    assert main(["plan", str(DEFAULT_CELL), "--out", str(tmp_path), "--optimise", "--set", "optimiser.tilt=false",
+                 "--set", "optimiser.avoid_pairs=0"]) == 0
     optimised_json = json.loads((tmp_path / "default" / "trajectory.json").read_text())
     assert optimised_json["summary"]["duration_s"] < plan_json["summary"]["duration_s"] - 0.3
     # the provenance: not the file as it is
-    assert optimised_json["cell"]["edits"] == {"optimiser.enabled": True, "optimiser.tilt": False}
+    assert optimised_json["cell"]["edits"] == {"optimiser.enabled": True, "optimiser.tilt": False,
+                                               "optimiser.avoid_pairs": 0}
     assert plan_json["cell"]["edits"] == {}
     for name in ("trajectory.csv", "trajectory.json"):
         for cell in (None, str(DEFAULT_CELL)):  # with the recorded edits, and with the file as it is
@@ -224,6 +281,8 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     ("optimiser.range_inset_rad", -1.0, "optimiser.range_inset_rad"),
     ("optimiser.shortest_phase_s", 0.0, "optimiser.shortest_phase_s"),
     ("optimiser.wrist_tilts", 0.5, "at least 1"),
+    ("optimiser.avoid_pairs", -1, "at least 0"),
+    ("optimiser.avoid_step_rad", 0.1, "at most"),
 ])
 def test_bad_optimiser_settings_are_named(field, value, words):
     with pytest.raises(CellError) as error:

@@ -225,6 +225,8 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),
                              tube_window_knots=reader.integer("optimiser.tube_window_knots", min_value=1),
                              tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0),
+                             avoid_pairs=reader.integer("optimiser.avoid_pairs", min_value=0),
+                             avoid_step=reader.number("optimiser.avoid_step_rad", positive=True, max_value=0.01),
                              line_extra=reader.number("optimiser.line_extra_m", min_value=0.0),
                              line_knot_share=reader.number("optimiser.line_knot_share", positive=True, max_value=1.0),
                              line_sample_share=reader.number("optimiser.line_sample_share", positive=True,

@@ -130,6 +130,8 @@ class OptimiserSettings:
     tube_margin: float  # m: kept from the room inside the tube around the timing's law
     tube_window_knots: int  # the tube around the collisions: the knots this near one
     tube_rounds: int  # programs solved again, each with the tube around its predecessor's collisions too
+    avoid_pairs: int  # where a law collides in the transit: this many pairs' distances kept apart, per knot near it
+    avoid_step: float  # rad: the forward differences' step of those distances
     line_extra: float  # m: the program's lines this much longer than the spec's
     line_knot_share: float  # of the line tolerance: how far a line's knots may lie across the vertical
     line_sample_share: float  # of it: how far a line's samples may lie from the vertical

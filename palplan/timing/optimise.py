@@ -25,7 +25,13 @@ box's lower edge above the rest's. Where it collides on a line, it is solved aga
 level; where it collides in the transit, with the transit knots near each collision held in a
 tube around the law it started from: each no further (in robot motion, displacement_bounds) from
 that law's state at the same fraction of the transit than that state's room in the check's
-world, less a margin; round after round, each adding the knots near its own collisions. A law
+world, less a margin; round after round, each adding the knots near its own collisions. And,
+from the first law that collides in the transit, kept apart (TrajOpt's way): solved again from
+that law with the distances of the pairs nearest at the knots near each collision (the check's
+exact distances, less its inflation) linear in the joints about its states, at least the margin;
+round after round, re-made about each new law that collides. Where the tube holds a knot near the
+slower law it started from, these rows let the law stay near the quicker one that collided (on
+the default cell 20.124 -> 20.024 s, four held motions 8-49 ms quicker). A law
 over a limit (IPOPT's last iterate, most often where it ran out of iterations) is solved once
 more from itself. The quickest law that passes the fit's own measures (every limit) and the
 checks is kept if it is quicker than the timing's, which stays otherwise, so this stage can only
@@ -137,6 +143,9 @@ class OptimiserChecks:
     radii: np.ndarray  # (6,) m/rad
     max_step: float  # rad, 2-norm of a step in all six joints
     wrist_room: tuple[np.ndarray, np.ndarray] | None = None  # (A5 values, room there), m
+    # every pair's distance at one transit state in the check's world (its exact distance less the
+    # inflation), in a fixed order of the pairs
+    transit_distances: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def optimised(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
@@ -162,32 +171,76 @@ def _search(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
     with that line level too; where it collides in the transit, with the knots within
     optimiser.tube_window_knots of each collision held in the tube around `guide`, those of
     earlier rounds too, for up to optimiser.tube_rounds rounds; where it is over a limit, once
-    more from itself."""
+    more from itself. The first time it collides in the transit, it is also kept apart from what
+    it collides with from there (_kept_apart); the quicker law that passes is kept."""
     count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
     tube: tuple[int, ...] = ()
     rounds = cell.optimiser.tube_rounds
+    apart: TimedMotion | None = None
+    tried_apart = False
     while True:
-        law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level)
-        verdict, where, line = _verdict(robot, cell, motion, law, checks)
-        if verdict == "limits":
-            # IPOPT's last iterate, most often where it ran out of iterations, a little over a
-            # limit: the same program once more, from there
-            law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law)
-            verdict, where, line = _verdict(robot, cell, motion, law, checks)
+        law, verdict, where, line = _solved(robot, cell, subspace, motion, guide, tools, checks, tube, level)
         if verdict == "ok":
-            return law
+            return _quicker(law, apart)
         if verdict != "collides":
-            return None
+            return apart
         if line is not None:  # a tilted box or gripper on a line beside a stack, say
             if line in level:
-                return None
+                return apart
             level = level | {line}
             continue
         window = cell.optimiser.tube_window_knots / count
-        wider = tuple(sorted(set(tube) | {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}))
+        near = {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}
+        if not tried_apart and checks.transit_distances is not None and cell.optimiser.avoid_pairs > 0:
+            tried_apart = True
+            apart = _kept_apart(robot, cell, subspace, motion, guide, tools, checks, tube, level, law, near)
+        wider = tuple(sorted(set(tube) | near))
         if rounds == 0 or wider == tube:
-            return None  # no rounds left, or it collides between the knots already held
+            return apart  # no rounds left, or it collides between the knots already held
         tube, rounds = wider, rounds - 1
+
+
+def _quicker(law: TimedMotion | None, other: TimedMotion | None) -> TimedMotion | None:
+    return min((x for x in (law, other) if x is not None), key=lambda x: x.duration, default=None)
+
+
+def _solved(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
+            tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...], level: frozenset[str],
+            warm: TimedMotion | None = None, avoid: np.ndarray | None = None
+            ) -> tuple[TimedMotion, str, np.ndarray, str | None]:
+    """_solve's law and its _verdict; over a limit (IPOPT's last iterate, most often where it ran
+    out of iterations, a little over one), the same program once more from there."""
+    law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
+    verdict, where, line = _verdict(robot, cell, motion, law, checks)
+    if verdict == "limits":
+        law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
+        verdict, where, line = _verdict(robot, cell, motion, law, checks)
+    return law, verdict, where, line
+
+
+def _kept_apart(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
+                tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...], level: frozenset[str],
+                law: TimedMotion, near: set[int]) -> TimedMotion | None:
+    """From a law that collides in the transit near the knots `near`: the program again from that
+    law with the nearest pairs' distances at those knots linear in the joints about its states
+    (_avoidance), at least the tube's margin; re-linearised about each new law that collides, the
+    knots near its collisions added, for up to optimiser.tube_rounds rounds."""
+    count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
+    window = cell.optimiser.tube_window_knots / count
+    avoid = _avoidance(cell, subspace, law, checks, count, near, previous=None)
+    for _ in range(cell.optimiser.tube_rounds):
+        law, verdict, where, line = _solved(robot, cell, subspace, motion, guide, tools, checks, tube, level,
+                                            warm=law, avoid=avoid)
+        if verdict == "ok":
+            return law
+        if verdict != "collides" or line in level:
+            return None
+        if line is not None:  # on a line: solved again with it level, the rows as they are
+            level = level | {line}
+            continue
+        near = near | {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}
+        avoid = _avoidance(cell, subspace, law, checks, count, near, previous=avoid)
+    return None
 
 
 def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
@@ -198,7 +251,7 @@ def _phases(cell: Cell, motion: MotionPath) -> list[tuple[str, int]]:
 
 def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, timed: TimedMotion,
            tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...], level: frozenset[str],
-           warm: TimedMotion | None = None) -> TimedMotion:
+           warm: TimedMotion | None = None, avoid: np.ndarray | None = None) -> TimedMotion:
     """The program's law; `tube`: the inner transit knots (1 .. count - 1) held in the tube
     around `timed`; `level`: the phases held in the level sub-space; started from `timed`, or
     from `warm`.
@@ -274,6 +327,8 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
             _line_rows(program, robot, cell, tools, x, qx, kind, line_knots, rest_q, kind in level)
     _level_rows(program, phases, level, x, v, a, u)
     _tube(program, cell, subspace, timed, checks, phases, x, tube)
+    if avoid is not None:
+        _avoidance_rows(program, phases, x, avoid)
     begin = timed if warm is None else warm
     guess = _guess(cell, subspace, begin, phases)
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
@@ -283,7 +338,7 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     # to 20.21 s, at 300 to 20.12 s, at 500 to 20.12 s): its own count, and its own solvers
     tilted = not level >= {kind for kind, _ in phases}
     iterations = cell.optimiser.tilt_iterations if tilted else cell.optimiser.iterations
-    shape = (tuple(phases), tuple(knots), iterations)  # what makes every expression
+    shape = (tuple(phases), tuple(knots), iterations, avoid is not None)  # what makes every expression
     solution = program.solve(ca.sum1(durations), iterations, tools.solvers, shape)
     return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
                     *(list(solution(value).T) for value in (x, v, a, u)))
@@ -362,12 +417,9 @@ def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMo
     the same fraction of its transit, in robot motion: free at those knots in the check's world.
     The rows are there for every inner knot, unbounded for the others, so that every round (and
     every motion of the same shape) is one program with other bounds."""
-    _, t0, t1 = next(s for s in timed.spans if s[0] == "transit")
     first = phases[0][1] if phases[0][0] == "retreat" else 0
     count = next(c for kind, c in phases if kind == "transit")
-    times = np.arange(len(timed.positions)) * cell.motion.sample_period
-    at = t0 + (t1 - t0) * np.arange(1, count) / count
-    centres = np.array([np.interp(at, times, joint) for joint in timed.positions.T])  # (6, count - 1)
+    centres = _transit_states(cell, timed, count)  # (6, count - 1)
     room = np.full(count - 1, math.inf)
     for i in knots:
         room[i - 1] = checks.transit_room(centres[:, i - 1])
@@ -386,6 +438,55 @@ def _tube(program: _Program, cell: Cell, subspace: LevelSubspace, timed: TimedMo
     program.constrain(slack - inner, -centres, math.inf)  # slack >= |x - centre|, the centres in the bounds
     program.constrain(slack + inner, centres, math.inf)
     program.constrain(ca.DM(weights).T @ slack, -math.inf, room)
+
+
+def _avoidance(cell: Cell, subspace: LevelSubspace, law: TimedMotion, checks: OptimiserChecks, count: int,
+               knots: set[int], previous: np.ndarray | None) -> np.ndarray:
+    """(count - 1, optimiser.avoid_pairs, 7): per inner transit knot (1 .. count - 1), rows
+    g . x >= b in the program's coordinates x ([g, b]): the distances of the pairs nearest at the
+    law's state at the knot's fraction of its transit, linear in the joints about that state
+    (forward differences of the check's distances), at least the tube's margin. At the knots in
+    `knots` the rows are made about this law; the others keep their previous rows (or none: nil
+    and unbounded)."""
+    pairs = cell.optimiser.avoid_pairs
+    rows = np.zeros((count - 1, pairs, 7)) if previous is None else previous.copy()
+    if previous is None:
+        rows[:, :, 6] = -math.inf
+    states = _transit_states(cell, law, count).T  # (count - 1, 6)
+    step = cell.optimiser.avoid_step
+    # the joints of the program's coordinates (_joints) are linear in them: dq/dx
+    to_joints = _joints(np.eye(6), 0.0)
+    for i in sorted(knots):
+        q = states[i - 1]
+        d0 = checks.transit_distances(q)
+        nearest = np.argsort(d0, kind="stable")[:pairs]
+        gradient = np.array([checks.transit_distances(q + step * unit)[nearest] - d0[nearest]
+                             for unit in np.eye(6)]).T / step  # (pairs, 6): per joint
+        g = gradient @ to_joints
+        x0 = _coordinates(q[None], subspace.pitch_sum)[0]
+        rows[i - 1, :len(nearest), :6] = g
+        rows[i - 1, :len(nearest), 6] = cell.optimiser.tube_margin - d0[nearest] + g @ x0
+    return rows
+
+
+def _avoidance_rows(program: _Program, phases: list[tuple[str, int]], x: ca.MX, avoid: np.ndarray) -> None:
+    """The rows of _avoidance at the inner transit knots, their coefficients parameters (nil and
+    unbounded where there are none), so that one solver serves every round."""
+    count = next(c for kind, c in phases if kind == "transit")
+    first = phases[0][1] if phases[0][0] == "retreat" else 0
+    inner = x[:, first + 1:first + count]  # (6, count - 1)
+    for r in range(avoid.shape[1]):
+        g = program.parameter(f"avoid {r}", avoid[:, r, :6].T.ravel(order="F"))  # (6 * (count - 1), 1)
+        coefficients = ca.reshape(g, 6, count - 1)
+        program.constrain(ca.sum1(coefficients * inner), avoid[:, r, 6], math.inf)
+
+
+def _transit_states(cell: Cell, law: TimedMotion, count: int) -> np.ndarray:
+    """The law's joint values at the inner transit knots' fractions of its transit, (6, count - 1)."""
+    _, t0, t1 = next(span for span in law.spans if span[0] == "transit")
+    times = np.arange(len(law.positions)) * cell.motion.sample_period
+    at = t0 + (t1 - t0) * np.arange(1, count) / count
+    return np.array([np.interp(at, times, joint) for joint in law.positions.T])
 
 
 def _guess(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list[tuple[str, int]]) -> dict:
