@@ -68,7 +68,9 @@ def test_a_plan_is_checked_under_the_edits_it_recorded_unless_told_otherwise(pla
     recorded = validate_file(str(edited))
     check = box_acceleration(recorded)
     assert not check.ok and check.limit == pytest.approx(0.9 * peak) and check.worst == pytest.approx(peak)
-    assert "motion.box_acceleration_max_m_s2" in recorded.cell_path
+    assert recorded.cell_edits == {"motion.box_acceleration_max_m_s2": pytest.approx(0.9 * peak)}
+    assert main(["validate", str(edited), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["cell_edits"] == recorded.cell_edits
     assert {c.name for c in recorded.checks if not c.ok} == {"box acceleration"}
     assert validate_file(str(edited), str(DEFAULT_CELL)).ok
     assert main(["validate", str(edited), "--set", f"motion.box_acceleration_max_m_s2={1.01 * peak}"]) == 0
@@ -77,6 +79,10 @@ def test_a_plan_is_checked_under_the_edits_it_recorded_unless_told_otherwise(pla
     assert "FAIL  box acceleration" in capsys.readouterr().out
     assert main(["validate", str(edited), "--set", "motion.box_acceleration_max_m_s2=fast"]) == 2
     assert "motion.box_acceleration_max_m_s2: must be a number" in capsys.readouterr().err
+    document["cell"] = "cell/default.toml"  # not a table: no cell recorded, named as such
+    edited.write_text(json.dumps(document))
+    assert main(["validate", str(edited)]) == 2
+    assert "no cell recorded with it" in capsys.readouterr().err
 
 
 def test_hand_written_positions_only(plan_csv, tmp_path):

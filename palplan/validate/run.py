@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +33,7 @@ class ValidationReport:
     duration: float
     checks: list[CheckResult]
     skipped: str = ""
+    cell_edits: dict = field(default_factory=dict)  # the cell's fields set for this check (resolve_edits)
 
     @property
     def ok(self) -> bool:
@@ -118,9 +119,8 @@ def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
     """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json)."""
     if cell_path:
         return cell_path
-    metadata = _recorded_metadata(raw)
-    recorded = (metadata or {}).get("cell", {}).get("file")
-    if not recorded:
+    recorded = _recorded_cell(raw).get("file")
+    if not isinstance(recorded, str) or not recorded:
         raise TrajectoryReadError(f"{raw.path}: no cell recorded with it; name one with --cell")
     # recorded as given to `palplan plan`: relative to where it ran, which is often a parent
     # of the output folder
@@ -134,12 +134,9 @@ def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None 
     """The cell's edits to check against: with --cell, `edits` only (the cell named as it is);
     else those recorded with the plan (`palplan plan --set`, --optimise), then `edits` on top,
     so a plan is checked against the limits it was planned under unless told otherwise."""
-    recorded = {}
-    if not cell_path:
-        cell = (_recorded_metadata(raw) or {}).get("cell", {})
-        recorded = (cell.get("edits") or {}) if isinstance(cell, dict) else {}
-        if not isinstance(recorded, dict):
-            raise TrajectoryReadError(f"{raw.path}: cell.edits is not a table of fields and values")
+    recorded = {} if cell_path else (_recorded_cell(raw).get("edits") or {})
+    if not isinstance(recorded, dict):
+        raise TrajectoryReadError(f"{raw.path}: cell.edits is not a table of fields and values")
     return {**recorded, **(edits or {})}
 
 
@@ -148,8 +145,8 @@ def load_trajectory_cell(raw: RawTrajectory, cell_path: str | None, edits: dict 
     return load_cell(resolve_cell(raw, cell_path), resolve_edits(raw, cell_path, edits) or None)
 
 
-def _recorded_metadata(raw: RawTrajectory) -> dict | None:
-    """The JSON's metadata, or a CSV's sibling trajectory.json's."""
+def _recorded_cell(raw: RawTrajectory) -> dict:
+    """The cell recorded in the JSON's metadata, or in a CSV's sibling trajectory.json ({} if none)."""
     metadata = raw.metadata
     if metadata is None:
         sibling = Path(raw.path).with_suffix(".json")
@@ -158,7 +155,8 @@ def _recorded_metadata(raw: RawTrajectory) -> dict | None:
                 metadata = read_trajectory(str(sibling)).metadata
             except TrajectoryReadError:
                 metadata = None
-    return metadata if isinstance(metadata, dict) else None
+    cell = metadata.get("cell") if isinstance(metadata, dict) else None
+    return cell if isinstance(cell, dict) else {}
 
 
 def validate_file(trajectory_path: str, cell_path: str | None = None, edits: dict | None = None) -> ValidationReport:
@@ -166,18 +164,18 @@ def validate_file(trajectory_path: str, cell_path: str | None = None, edits: dic
     Raises TrajectoryReadError or CellError when the files cannot be read (exit 2)."""
     raw = read_trajectory(trajectory_path)
     cell = load_trajectory_cell(raw, cell_path, edits)
-    resolved = cell.path + "".join(f" {field}={value!r}" for field, value in cell.edits)
+    resolved, applied = cell.path, dict(cell.edits)
     robot = load_robot(cell)
     structure = structure_checks(raw, cell)
     count = len(raw.rows)
     if not all(c.ok for c in structure):
         return ValidationReport(trajectory_path, resolved, count, 0.0, structure,
-                                skipped="the other checks need a sound structure")
+                                skipped="the other checks need a sound structure", cell_edits=applied)
     box = raw.column("box")
     tasks = box_tasks(cell, 1 if box is None else pallets_in(box, cell))
     traj, stored, poses = trajectory_from_raw(raw, robot, cell, tasks)
     checks = structure + all_checks(robot, cell, traj, tasks, stored, poses)
-    return ValidationReport(trajectory_path, resolved, count, float(traj.times[-1]), checks)
+    return ValidationReport(trajectory_path, resolved, count, float(traj.times[-1]), checks, cell_edits=applied)
 
 
 __all__ = ["CellError", "ValidationReport", "check_trajectory", "validate_file"]
