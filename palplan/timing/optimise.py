@@ -189,8 +189,7 @@ def _search(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
                 return apart
             level = level | {line}
             continue
-        window = cell.optimiser.tube_window_knots / count
-        near = {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}
+        near = _near_knots(cell, count, where)
         if not tried_apart and checks.transit_distances is not None and cell.optimiser.avoid_pairs > 0:
             tried_apart = True
             apart = _kept_apart(robot, cell, subspace, motion, guide, tools, checks, tube, level, law, near)
@@ -198,6 +197,13 @@ def _search(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
         if rounds == 0 or wider == tube:
             return apart  # no rounds left, or it collides between the knots already held
         tube, rounds = wider, rounds - 1
+
+
+def _near_knots(cell: Cell, count: int, where: np.ndarray) -> set[int]:
+    """The inner transit knots within optimiser.tube_window_knots of a collision at `where`
+    (fractions of the transit)."""
+    window = cell.optimiser.tube_window_knots / count
+    return {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}
 
 
 def _quicker(law: TimedMotion | None, other: TimedMotion | None) -> TimedMotion | None:
@@ -226,7 +232,6 @@ def _kept_apart(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     (_avoidance), at least the tube's margin; re-linearised about each new law that collides, the
     knots near its collisions added, for up to optimiser.tube_rounds rounds."""
     count = next(c for kind, c in _phases(cell, motion) if kind == "transit")
-    window = cell.optimiser.tube_window_knots / count
     avoid = _avoidance(cell, subspace, law, checks, count, near, previous=None)
     for _ in range(cell.optimiser.tube_rounds):
         law, verdict, where, line = _solved(robot, cell, subspace, motion, guide, tools, checks, tube, level,
@@ -238,7 +243,7 @@ def _kept_apart(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
         if line is not None:  # on a line: solved again with it level, the rows as they are
             level = level | {line}
             continue
-        near = near | {i for i in range(1, count) if np.any(np.abs(i / count - where) <= window)}
+        near = near | _near_knots(cell, count, where)
         avoid = _avoidance(cell, subspace, law, checks, count, near, previous=avoid)
     return None
 
