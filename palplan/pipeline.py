@@ -98,11 +98,14 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
     def optimise(motion: MotionPath, timed: TimedMotion) -> TimedMotion:
         transit = SceneChecker(exact, motion.scenes["transit"], tasks)
         checkers = {kind: world.path_checker(scene) for kind, scene in motion.scenes.items()}
+
+        def distances(q: np.ndarray) -> np.ndarray:  # every pair's, in the planner's world
+            return np.array([c[2] for c in transit.clearances(q)]) - inflate
+
         checks = OptimiserChecks(
             states_free=lambda kind, states: checkers[kind].states_free(states),
             state_free=lambda kind, q: checkers[kind].valid(q),
-            transit_room=lambda q: min(c[2] for c in transit.clearances(q)) - inflate,
-            transit_distances=lambda q: np.array([c[2] for c in transit.clearances(q)]) - inflate,
+            transit_room=lambda q: float(np.min(distances(q))), transit_distances=distances,
             radii=radii, max_step=max_step, wrist_room=wrist_room)
         return optimised(robot, cell, subspace, motion, timed, tools, checks)
 
