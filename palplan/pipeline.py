@@ -83,13 +83,22 @@ def _time_motions(robot: RobotModel, cell: Cell, subspace, motions: list[MotionP
     return [laws[i] if m.reuses is None else laws[m.reuses] for i, m in enumerate(motions)]
 
 
-def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], world: FastWorld, inflate: float,
-               radii: np.ndarray, max_step: float) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
-    """The optimiser stage (timing/optimise.py) with what it checks against: the planner's world
-    (inflated by `inflate`) and its step; radii: the displacement bounds without inflation. Made
-    before the work is shared, so the child inherits it."""
+def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask],
+               prims: dict) -> Callable[[MotionPath, TimedMotion], TimedMotion]:
+    """The optimiser stage (timing/optimise.py) with what it checks against: a world of its own,
+    inflated by the clearance plus optimiser.padding_m, its laws' states at most
+    optimiser.check_step_m of robot motion apart in all six joints (they leave the sub-space), so
+    that a law passing it keeps the clearance between its states too. Finer than the planner's
+    (8 mm, where a tree's edges are checked by the thousand), it leaves the laws the room the
+    planner's padding would take: on the default cell 20.024 -> 19.936 s at 3 mm. Made before the
+    work is shared, so the child inherits it."""
     from palplan.timing.optimise import OptimiserChecks, optimised, tool_expressions  # CasADi only when used
 
+    inflate = cell.motion.clearance_min + cell.optimiser.padding
+    world = FastWorld(cell, robot, inflate, tasks, cell.optimiser.check_step)
+    inflated = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate)
+    max_step = cell.optimiser.check_step / float(np.linalg.norm(inflated))
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
     tools = tool_expressions(robot)
     exact = CollisionWorld(cell, robot, 0.0)
     a5, distance = wrist_clearance(exact)
@@ -99,7 +108,7 @@ def _optimiser(robot: RobotModel, cell: Cell, subspace, tasks: list[BoxTask], wo
         transit = SceneChecker(exact, motion.scenes["transit"], tasks)
         checkers = {kind: world.path_checker(scene) for kind, scene in motion.scenes.items()}
 
-        def distances(q: np.ndarray) -> np.ndarray:  # every pair's, in the planner's world
+        def distances(q: np.ndarray) -> np.ndarray:  # every pair's, in the check's world (exact less its inflation)
             return np.array([c[2] for c in transit.clearances(q)]) - inflate
 
         checks = OptimiserChecks(
@@ -137,10 +146,8 @@ def plan(cell_path: str, pallets: int = 1,
     max_step = cell.planner.check_step / reduced_step_factor(radii)
     lines = watch.run("lines", rest_lines, cell, robot, subspace, tasks, states)
     motions = watch.run("planning", motion_paths, cell, robot, subspace, tasks, states, world, max_step, lines)
-    # the optimiser's laws leave the sub-space: checked a step of robot motion apart in all six joints
-    optimise = watch.run("optimiser set-up", _optimiser, robot, cell, subspace, tasks, world, inflate,
-                         displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0),
-                         cell.planner.check_step / float(np.linalg.norm(radii))) if cell.optimiser.enabled else None
+    optimise = watch.run("optimiser set-up", _optimiser, robot, cell, subspace, tasks,
+                         prims) if cell.optimiser.enabled else None
     timed = watch.run("timing", _time_motions, robot, cell, subspace, motions, world, max_step, optimise)
     trajectory = watch.run("assembly", assemble, motions, timed, tasks, cell.motion.sample_period,
                            cell.motion.dwell)

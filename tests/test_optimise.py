@@ -15,21 +15,22 @@ from hypothesis import strategies as st
 from palplan.bounds import motion_bound
 from palplan.cellfile import load_cell
 from palplan.cli import main
-from palplan.collision.fast import FastWorld
 from palplan.collision.shapes import link_primitives
 from palplan.errors import CellError
 from palplan.pipeline import _optimiser, plan
-from palplan.planning.subspace import displacement_bounds, level_subspace
+from palplan.planning.subspace import level_subspace
 from palplan.robot.kinematics import tool_poses, tool_positions
 from palplan.timing.optimise import (
     OptimiserChecks,
     _avoidance,
     _coordinates,
+    _verdict,
     optimised,
     symbolic_tool_position,
     tool_expressions,
 )
 from palplan.trajectory.assemble import assemble
+from palplan.validate.checks import line_height
 from palplan.validate.run import check_trajectory, validate_file
 from tests.conftest import DEFAULT_CELL
 
@@ -69,13 +70,8 @@ def _stage(result, robot=None):
     """The optimiser stage as plan() makes it for this plan (its robot, or `robot`)."""
     cell, robot = result.cell, robot or result.robot
     subspace = level_subspace(cell, robot)
-    inflate = cell.motion.clearance_min + cell.planner.padding
-    world = FastWorld(cell, robot, inflate, result.tasks)
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    step = cell.planner.check_step / float(np.linalg.norm(
-        displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate)))
-    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
-    return subspace, _optimiser(robot, cell, subspace, result.tasks, world, inflate, radii, step)
+    return subspace, _optimiser(robot, cell, subspace, result.tasks, prims)
 
 
 def test_an_optimised_motion_is_quicker_and_the_plan_passes_every_check(default_plan):
@@ -180,6 +176,26 @@ def test_a_law_that_collides_is_not_kept(default_plan):
     assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
 
 
+@pytest.mark.parametrize("kind, index", [("retreat", 1), ("approach", 2)])
+def test_a_law_whose_line_is_short_on_its_samples_is_not_ok(default_plan, kind, index):
+    """A law's lines are measured on its samples as the validator measures them (the height the
+    tip rises within the line tolerance of the vertical): with the spec's length just above what
+    the shorter line of motion 2 (its retreat) or 3 (its approach) reaches, the law is short; just
+    below it, it is ok."""
+    cell, robot = default_plan.cell, default_plan.robot
+    motion, timed = default_plan.motions[index], default_plan.laws[index]
+    tips = tool_positions(robot, timed.positions)
+    end, direction = (0, 1) if kind == "retreat" else (len(tips) - 1, -1)
+    height = line_height(tips, end, direction, cell.motion.line_tolerance)
+    other = line_height(tips, len(tips) - 1 - end, -direction, cell.motion.line_tolerance)
+    assert cell.motion.approach_length <= height < other - 0.0002  # the other line reaches further
+    free = OptimiserChecks(states_free=lambda kind, states: True, state_free=lambda kind, q: True,
+                           transit_room=lambda q: 1.0, radii=np.ones(6), max_step=0.01)
+    for length, verdict in ((height + 0.0001, "short"), (height - 0.0001, "ok")):
+        edited = replace(cell, motion=replace(cell.motion, approach_length=length))
+        assert _verdict(robot, edited, motion, timed, free)[0] == verdict
+
+
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.sampled_from([5, 30, 55]))
 def test_the_rows_that_keep_a_law_apart_give_its_distances_nearby(default_plan, fractions, knot):
@@ -212,12 +228,14 @@ def test_the_rows_that_keep_a_law_apart_give_its_distances_nearby(default_plan, 
 
 
 def test_a_law_that_collides_is_kept_apart_nearer_the_quicker_law(default_plan):
-    """Motion 12 (grasp box 6 -> release box 6), the tool level: the program's first law (1.474 s)
-    brings the box too near the stacks near its release. The tube around the timing's law then
-    gives 1.532 s; kept apart from the stacks from the law that collided, 1.491 s. The law kept is
-    free in the planner's world and the plan with it passes every check."""
+    """Motion 12 (grasp box 6 -> release box 6), the tool level, its laws checked with the planner's
+    padding and step: the program's first law (1.474 s) brings the box too near the stacks near its
+    release. The tube around the timing's law then gives 1.532 s; kept apart from the stacks from
+    the law that collided, 1.491 s. The law kept is free in that world and the plan with it passes
+    every check."""
     cell, robot = default_plan.cell, default_plan.robot
-    level_only = replace(default_plan, cell=replace(cell, optimiser=replace(cell.optimiser, tilt=False)))
+    settings = replace(cell.optimiser, tilt=False, padding=cell.planner.padding, check_step=cell.planner.check_step)
+    level_only = replace(default_plan, cell=replace(cell, optimiser=settings))
     motion, timed = default_plan.motions[11], default_plan.laws[11]
     law = _stage(level_only)[1](motion, timed)
     assert law.optimised and law.duration < 1.52
@@ -226,6 +244,27 @@ def test_a_law_that_collides_is_kept_apart_nearer_the_quicker_law(default_plan):
     trajectory = assemble(default_plan.motions, laws, default_plan.tasks, cell.motion.sample_period, cell.motion.dwell)
     failed = [c.line() for c in check_trajectory(robot, cell, trajectory) if not c.ok]
     assert not failed, failed
+
+
+def test_the_optimiser_uses_the_room_the_planners_padding_takes_and_keeps_the_clearance(default_plan):
+    """The laws are checked in a world of their own, inflated by the clearance plus
+    optimiser.padding_m (3 mm), states optimiser.check_step_m apart, where the planner's world
+    takes 8 mm more. Motion 12 (grasp box 6 -> release box 6): its law brings the gripper 16.5 mm
+    from link 4, nearer than the planner's 18 mm, and the validator measures the clearance kept
+    (at least 10 mm) along the plan with it."""
+    cell, robot = default_plan.cell, default_plan.robot
+    motion, timed = default_plan.motions[11], default_plan.laws[11]
+    law = _stage(default_plan)[1](motion, timed)
+    assert law.optimised and law.duration < timed.duration - 0.2
+    laws = list(default_plan.laws)
+    laws[11] = law
+    trajectory = assemble(default_plan.motions, laws, default_plan.tasks, cell.motion.sample_period, cell.motion.dwell)
+    checks = check_trajectory(robot, cell, trajectory)
+    failed = [c.line() for c in checks if not c.ok]
+    assert not failed, failed
+    clearance = next(c for c in checks if c.name == "clearance")
+    planners_margin = cell.motion.clearance_min + cell.planner.padding
+    assert cell.motion.clearance_min <= clearance.worst < planners_margin - 0.001, clearance.line()
 
 
 def test_an_optimised_law_keeps_the_joints_within_their_ranges(default_plan):
@@ -283,6 +322,9 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     ("optimiser.wrist_tilts", 0.5, "at least 1"),
     ("optimiser.avoid_pairs", -1, "at least 0"),
     ("optimiser.avoid_step_rad", 0.1, "at most"),
+    ("optimiser.padding_m", -0.001, "optimiser.padding_m"),
+    ("optimiser.check_step_m", 0.0, "optimiser.check_step_m"),
+    ("optimiser.check_step_m", 0.005, "must not exceed padding_m"),
 ])
 def test_bad_optimiser_settings_are_named(field, value, words):
     with pytest.raises(CellError) as error:

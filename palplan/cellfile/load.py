@@ -228,6 +228,8 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
                              avoid_pairs=reader.integer("optimiser.avoid_pairs", min_value=0),
                              avoid_step=reader.number("optimiser.avoid_step_rad", positive=True, max_value=0.01),
                              line_extra=reader.number("optimiser.line_extra_m", min_value=0.0),
+                             padding=reader.number("optimiser.padding_m", min_value=0.0),
+                             check_step=reader.number("optimiser.check_step_m", positive=True),
                              line_knot_share=reader.number("optimiser.line_knot_share", positive=True, max_value=1.0),
                              line_sample_share=reader.number("optimiser.line_sample_share", positive=True,
                                                              max_value=1.0),
@@ -378,10 +380,11 @@ def _planner(reader: _Reader) -> PlannerSettings:
 
 def _check_consistency(reader: _Reader, cell: Cell) -> None:
     """Cross-field checks that a single field's type check cannot see."""
-    if cell.planner.check_step > cell.planner.padding:
-        raise reader.fail("planner.check_step_m",
-                          "must not exceed padding_m, or motions between checked states could come "
-                          "closer than clearance_min_m")
+    for table, settings in (("planner", cell.planner), ("optimiser", cell.optimiser)):
+        if settings.check_step > settings.padding:
+            raise reader.fail(f"{table}.check_step_m",
+                              "must not exceed padding_m, or motions between checked states could come "
+                              "closer than clearance_min_m")
     pallet = cell.obstacle(cell.pallet.obstacle)
     if pallet.shape != "box":
         raise reader.fail("pallet.obstacle", "the pallet must be a box obstacle")

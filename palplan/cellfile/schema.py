@@ -133,6 +133,8 @@ class OptimiserSettings:
     avoid_pairs: int  # where a law collides in the transit: this many pairs' distances kept apart, per knot near it
     avoid_step: float  # rad: the forward differences' step of those distances
     line_extra: float  # m: the program's lines this much longer than the spec's
+    padding: float  # m: added to the clearance in the world its laws are checked in
+    check_step: float  # m: the most any robot point moves between two of their checked states
     line_knot_share: float  # of the line tolerance: how far a line's knots may lie across the vertical
     line_sample_share: float  # of it: how far a line's samples may lie from the vertical
     range_inset: float  # rad: the knots this far inside the joints' ranges

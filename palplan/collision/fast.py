@@ -45,11 +45,13 @@ class _Pair:
 class FastWorld:
     """Every geometry and every pair that any scene may check; a scene switches pairs on and off."""
 
-    def __init__(self, cell: Cell, robot: RobotModel, margin: float, tasks: list[BoxTask]) -> None:
+    def __init__(self, cell: Cell, robot: RobotModel, margin: float, tasks: list[BoxTask],
+                 check_step: float | None = None) -> None:
         self.robot = robot
         self.margin = margin
         self.tasks = tasks
-        self.check_step = cell.planner.check_step
+        # the most any robot point moves between two checked states (the planner's, unless given)
+        self.check_step = cell.planner.check_step if check_step is None else check_step
         model = robot.model
         self.geometry = pin.GeometryModel()
         owner: list[str] = []  # body or obstacle name of each geometry object
@@ -194,7 +196,7 @@ def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reac
 
 
 class PathChecker:
-    """One scene's checks for rows of states no more than planner.check_step of robot motion
+    """One scene's checks for rows of states no more than the world's check_step of robot motion
     apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`)."""
 
     def __init__(self, world: FastWorld, scene: Scene) -> None:

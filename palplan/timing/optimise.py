@@ -18,12 +18,13 @@ three phases, retreat, transit and approach, each of its own duration, the total
   (collision/wrist.py: in the level sub-space a joint bound, whatever the arm's posture).
 Each motion is solved twice (the second with optimiser.tilt), from the timing's law: in the level
 sub-space throughout (the tool straight down: A4 and the bend nil), and with the tool free to
-tilt. Other collisions are not in the
-program: each result is checked like any transit (the planner's inflated world, states no
-further apart than its step in all six joints, each phase in its scene), and its lines for the
-box's lower edge above the rest's. Where it collides on a line, it is solved again with that line
-level; where it collides in the transit, with the transit knots near each collision held in a
-tube around the law it started from: each no further (in robot motion, displacement_bounds) from
+tilt. Other collisions are not in the program: each result is checked like any transit, in a
+world of its own (inflated by the clearance plus optimiser.padding_m, finer than the planner's,
+states no further apart than optimiser.check_step_m of robot motion in all six joints, each phase
+in its scene), its lines for the box's lower edge above the rest's and for their height on the
+samples. Where it collides on a line, it is solved again with that line level; where it collides
+in the transit, with the transit knots near each collision held in a tube around the law it
+started from: each no further (in robot motion, displacement_bounds) from
 that law's state at the same fraction of the transit than that state's room in the check's
 world, less a margin; round after round, each adding the knots near its own collisions. And,
 from the first law that collides in the transit, kept apart (TrajOpt's way): solved again from
@@ -59,6 +60,7 @@ from palplan.robot.kinematics import a1_axis_xy, tool_poses, tool_positions
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
 from palplan.types import MotionPath
+from palplan.validate.checks import line_height
 
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
 
@@ -130,12 +132,12 @@ def _rotation(axis: np.ndarray, angle) -> ca.SX:
 
 @dataclass(frozen=True)
 class OptimiserChecks:
-    """What the optimised law is checked with: per scene kind, the planner's collision check of
-    (K, 6) states (its world inflated); the room of one transit state, how far (m) any robot
-    point may move from there and stay free in that world (its exact clearance less the
-    inflation); the robot motion per unit joint displacement (displacement_bounds, no inflation)
-    and the checks' step; and the wrist's room from the forearm over A5 (collision/wrist.py), in
-    the same terms as a transit state's."""
+    """What the optimised law is checked with: per scene kind, the optimiser's collision check of
+    (K, 6) states (its world inflated by the clearance plus optimiser.padding_m); the room of one
+    transit state, how far (m) any robot point may move from there and stay free in that world (its
+    exact clearance less the inflation); the robot motion per unit joint displacement
+    (displacement_bounds, no inflation) and the checks' step; and the wrist's room from the
+    forearm over A5 (collision/wrist.py), in the same terms as a transit state's."""
 
     states_free: Callable[[str, np.ndarray], bool]
     state_free: Callable[[str, np.ndarray], bool]  # one state, in the same world
@@ -540,7 +542,8 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
 
 def _verdict(robot: RobotModel, cell: Cell, motion: MotionPath, law: TimedMotion,
              checks: OptimiserChecks) -> tuple[str, np.ndarray, str | None]:
-    """"ok", "limits" (a sample over a limit, or a line off its vertical) or "collides"; where it
+    """"ok", "limits" (a sample over a limit, or a line off its vertical), "short" (a line shorter
+    than motion.approach_length_m on the samples) or "collides"; where it
     collides in the transit (fractions of its duration), or the line it collides on."""
     none = np.zeros(0)
     if np.any(law.positions < robot.lower) or np.any(law.positions > robot.upper):
@@ -562,6 +565,11 @@ def _verdict(robot: RobotModel, cell: Cell, motion: MotionPath, law: TimedMotion
             off = np.linalg.norm(tips[:, :2] - rest[:2], axis=1)
             if float(np.max(off)) > cell.optimiser.line_sample_share * cell.motion.line_tolerance:
                 return "limits", none, None
+            # the line's height as the validator measures it, on the samples (its top knot's height
+            # is exact, but the samples need not reach it)
+            end, direction = (0, 1) if kind == "retreat" else (len(law.positions) - 1, -1)
+            if line_height(poses[:, :3, 3], end, direction, cell.motion.line_tolerance) < cell.motion.approach_length:
+                return "short", none, None
             # the box's (or, less far across, the gripper's) lower edge above the rest's: a tilt
             # by t lowers it by at most the box's half diagonal times sin t, and the touch allowed
             # on the line is no overlap (half the validator's allowance: the knots' heights are

@@ -157,7 +157,7 @@ def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory,
     for event in traj.events:
         k = int(round(event.time / traj.period))
         for direction, name in ((-1, "approach"), (1, "retreat")):
-            height = _tube_height(tips, k, direction, cell.motion.line_tolerance)
+            height = line_height(tips, k, direction, cell.motion.line_tolerance)
             if height < shortest:
                 shortest, where = height, f"{name} of {event.kind} box {event.box + 1}, t={event.time:.3f} s"
     if not traj.events:
@@ -166,7 +166,9 @@ def vertical_line_checks(robot: RobotModel, cell: Cell, traj: Trajectory,
     return [CheckResult("vertical approach and retreat", shortest >= rule - 1e-6, shortest, rule, "m", where, within)]
 
 
-def _tube_height(tips: np.ndarray, k: int, direction: int, tolerance: float) -> float:
+def line_height(tips: np.ndarray, k: int, direction: int, tolerance: float) -> float:
+    """How high the tool tip rises above sample k, going from it in `direction` (+1 after it,
+    -1 before it), while it stays within `tolerance` of the vertical through it."""
     rest = tips[k]
     best = 0.0
     j = k
