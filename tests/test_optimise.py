@@ -4,6 +4,7 @@ limit, stay collision-free and are kept only when quicker."""
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import casadi
@@ -20,10 +21,14 @@ from palplan.errors import CellError
 from palplan.pipeline import _optimiser, plan
 from palplan.planning.subspace import level_subspace
 from palplan.robot.kinematics import tool_poses, tool_positions
+from palplan.timing.fit import motion_ratios
 from palplan.timing.optimise import (
     OptimiserChecks,
     _avoidance,
     _coordinates,
+    _Knots,
+    _sampled,
+    _slowed,
     _verdict,
     optimised,
     symbolic_tool_position,
@@ -174,6 +179,50 @@ def test_a_law_that_collides_is_not_kept(default_plan):
     slower = replace(timed, duration=0.5)  # nothing the program finds is quicker than this
     free = replace(blocked, states_free=lambda kind, states: True, state_free=lambda kind, q: True)
     assert optimised(robot, cell, subspace, motion, slower, tools, free) is slower
+
+
+def _bang_bang_knots(cell, subspace, start: np.ndarray, jerk: float, duration: float = 0.8) -> _Knots:
+    """A1 from rest to rest by jerk +J, -J, +J (5, 10, 5 of 40 intervals), then still: knots exact."""
+    count = 40
+    h = duration / count
+    u = np.zeros((count, 6))
+    u[:5, 0], u[5:15, 0], u[15:20, 0] = jerk, -jerk, jerk
+    x, v, a = (np.zeros((count + 1, 6)) for _ in range(3))
+    x[0] = _coordinates(start[None], subspace.pitch_sum)[0]
+    for k in range(count):
+        x[k + 1] = x[k] + h * v[k] + h * h / 2 * a[k] + h**3 / 6 * u[k]
+        v[k + 1] = v[k] + h * a[k] + h * h / 2 * u[k]
+        a[k + 1] = a[k] + h * u[k]
+    return _Knots((("transit", count),), (duration,), x, v, a, u)
+
+
+def test_a_law_over_its_limits_is_slowed_along_its_own_path_until_it_keeps_them(default_plan):
+    """IPOPT's last iterate, when it is still over a limit, is slowed (_slowed): here A1's jerk
+    is 1.1 x its limit and its acceleration peaks at 1.1 x its own (on the samples, a little
+    less). Slowed by the least factor that brings each sampled quantity within its limit (the
+    square root of the acceleration's excess: a quantity of order k scales as the factor to the
+    -k), the law keeps every limit on its samples, at every instant where the first one was at
+    that instant over the factor; a law within its limits is not slowed (None)."""
+    cell, robot = default_plan.cell, default_plan.robot
+    subspace = level_subspace(cell, robot)
+    motion, timed = default_plan.motions[2], default_plan.laws[2]
+    start = motion.end.q
+    knots = _bang_bang_knots(cell, subspace, start, 1.1 * robot.jerk_limit[0])
+    law = _sampled(cell, subspace, timed, knots)
+    ratios = motion_ratios(robot, cell, law.positions, motion)
+    excess = {name: float(np.max(r)) for name, r in ratios.items()}
+    assert excess["joint acceleration"] > 1.08 and excess["joint jerk"] > 1.08
+    least = max(math.sqrt(excess["joint acceleration"]), excess["joint jerk"] ** (1 / 3))
+    slowed = _slowed(robot, cell, subspace, motion, timed, knots, law)
+    assert max(float(np.max(r)) for r in motion_ratios(robot, cell, slowed.positions, motion).values()) <= 1.0
+    factor = slowed.duration / law.duration
+    assert least <= factor <= least * 1.002
+    times = np.arange(len(law.positions)) * cell.motion.sample_period
+    later = np.arange(len(slowed.positions)) * cell.motion.sample_period / factor
+    for joint in range(6):
+        assert np.allclose(np.interp(later, times, law.positions[:, joint]), slowed.positions[:, joint], atol=2e-5)
+    within = _bang_bang_knots(cell, subspace, start, 0.8 * robot.jerk_limit[0])
+    assert _slowed(robot, cell, subspace, motion, timed, within, _sampled(cell, subspace, timed, within)) is None
 
 
 @pytest.mark.parametrize("kind, index", [("retreat", 1), ("approach", 2)])

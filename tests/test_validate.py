@@ -79,6 +79,13 @@ def test_a_plan_is_checked_under_the_edits_it_recorded_unless_told_otherwise(pla
     assert "FAIL  box acceleration" in capsys.readouterr().out
     assert main(["validate", str(edited), "--set", "motion.box_acceleration_max_m_s2=fast"]) == 2
     assert "motion.box_acceleration_max_m_s2: must be a number" in capsys.readouterr().err
+    for field, value, reason in (("motion.no_such_limit", 1.0, "no such field"),
+                                 ("motion.box_acceleration_max_m_s2", "fast", "must be a number")):
+        document["cell"]["edits"] = {field: value}  # the record itself refused: named as the record's
+        edited.write_text(json.dumps(document))
+        assert main(["validate", str(edited)]) == 2
+        error = capsys.readouterr().err
+        assert f"{field}: " in error and reason in error and f"an edit recorded with {edited}" in error
     document["cell"] = "cell/default.toml"  # not a table: no cell recorded, named as such
     edited.write_text(json.dumps(document))
     assert main(["validate", str(edited)]) == 2

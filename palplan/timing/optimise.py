@@ -34,7 +34,10 @@ round after round, re-made about each new law that collides. Where the tube hold
 slower law it started from, these rows let the law stay near the quicker one that collided (on
 the default cell 20.124 -> 20.024 s, four held motions 8-49 ms quicker). A law
 over a limit (IPOPT's last iterate, most often where it ran out of iterations) is solved once
-more from itself. The quickest law that passes the fit's own measures (every limit) and the
+more from itself; still over one, it is slowed along its own path by the least factor that brings
+its samples within every limit (the long job's motion from the full pallet to the next one's
+first pick: 1.2821 s over a limit, 1.2843 s slowed, where the timing's law takes 1.3488 s). The
+quickest law that passes the fit's own measures (every limit) and the
 checks is kept if it is quicker than the timing's, which stays otherwise, so this stage can only
 shorten a plan. The same program from the same start gives the same law (a test solves one
 twice).
@@ -58,11 +61,13 @@ from palplan.planning.subspace import LevelSubspace
 from palplan.planning.transit import subdivided
 from palplan.robot.kinematics import a1_axis_xy, tool_poses, tool_positions
 from palplan.robot.model import RobotModel
-from palplan.timing.fit import ARRIVAL_SAMPLES, TimedMotion, motion_ratios
+from palplan.timing.fit import ARRIVAL_SAMPLES, QUANTITY_ORDER, TimedMotion, motion_ratios
 from palplan.types import MotionPath
 from palplan.validate.checks import line_height
 
 _FAR_RAD = 100.0  # a tube slack no joint displacement reaches
+_SLOWING_ROUNDS = 3  # a law over its limits slowed at most this many times (_slowed)
+_SLOWING_MARGIN = 1e-4  # each time by this much more than its worst sample's excess
 
 
 @dataclass(frozen=True)
@@ -217,13 +222,45 @@ def _solved(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
             warm: TimedMotion | None = None, avoid: np.ndarray | None = None
             ) -> tuple[TimedMotion, str, np.ndarray, str | None]:
     """_solve's law and its _verdict; over a limit (IPOPT's last iterate, most often where it ran
-    out of iterations, a little over one), the same program once more from there."""
-    law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
+    out of iterations, a little over one), the same program once more from there; still over one,
+    that law slowed until its speeds, accelerations and jerks are within their limits (_slowed)."""
+    knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
+    law = _sampled(cell, subspace, guide, knots)
     verdict, where, line = _verdict(robot, cell, motion, law, checks)
     if verdict == "limits":
-        law = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
+        knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
+        law = _sampled(cell, subspace, guide, knots)
         verdict, where, line = _verdict(robot, cell, motion, law, checks)
+    if verdict == "limits":
+        slowed = _slowed(robot, cell, subspace, motion, guide, knots, law)
+        if slowed is not None:
+            law = slowed
+            verdict, where, line = _verdict(robot, cell, motion, law, checks)
     return law, verdict, where, line
+
+
+def _slowed(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
+            knots: _Knots, law: TimedMotion) -> TimedMotion | None:
+    """The law on the same path, every instant later by the least factor that brings each sampled
+    quantity within its limit (a quantity of order k, speed 1 to jerk 3, scales as the factor to
+    the -k), or None where none is over (the law is over in what time does not change: a range,
+    the tilt, a line's offset). IPOPT's last iterate is most often a little over a jerk, a few
+    ms quicker than the law it would converge to: slowed, it keeps most of that."""
+    def excess(law: TimedMotion) -> float:
+        ratios = motion_ratios(robot, cell, law.positions, motion)
+        return max(float(np.max(values)) ** (1.0 / QUANTITY_ORDER[name]) for name, values in ratios.items())
+
+    factor = excess(law)
+    if factor <= 1.0:
+        return None
+    for _ in range(_SLOWING_ROUNDS):
+        # the samples' differences scale as the law's derivatives only nearly: a little more
+        knots = knots.slowed(factor * (1.0 + _SLOWING_MARGIN))
+        law = _sampled(cell, subspace, guide, knots)
+        factor = excess(law)
+        if factor <= 1.0:
+            break
+    return law
 
 
 def _kept_apart(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
@@ -347,8 +384,27 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     iterations = cell.optimiser.tilt_iterations if tilted else cell.optimiser.iterations
     shape = (tuple(phases), tuple(knots), iterations, avoid is not None)  # what makes every expression
     solution = program.solve(ca.sum1(durations), iterations, tools.solvers, shape)
-    return _sampled(cell, subspace, timed, phases, list(solution(durations).ravel()),
-                    *(list(solution(value).T) for value in (x, v, a, u)))
+    return _Knots(tuple(phases), tuple(float(d) for d in solution(durations).ravel()),
+                  *(np.asarray(solution(value)).T for value in (x, v, a, u)))
+
+
+@dataclass(frozen=True)
+class _Knots:
+    """A program's solution: its phases, each one's duration, the states (x, v, a) at the knots
+    and the jerk u over each interval, in the program's coordinates."""
+
+    phases: tuple[tuple[str, int], ...]
+    durations: tuple[float, ...]
+    x: np.ndarray  # (n + 1, 6)
+    v: np.ndarray
+    a: np.ndarray
+    u: np.ndarray  # (n, 6)
+
+    def slowed(self, factor: float) -> _Knots:
+        """The same path with every instant `factor` times later: the speeds divided by it, the
+        accelerations by its square, the jerks by its cube."""
+        return replace(self, durations=tuple(d * factor for d in self.durations), v=self.v / factor,
+                       a=self.a / factor**2, u=self.u / factor**3)
 
 
 def _line_rows(program: _Program, robot: RobotModel, cell: Cell, tools: ToolExpressions, x: ca.MX, qx: ca.MX,
@@ -515,9 +571,9 @@ def _guess(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list
     return {"x": at(timed.positions, subspace.pitch_sum), "v": at(timed.velocities, 0.0), "a": a, "u": u}
 
 
-def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: list[tuple[str, int]],
-             durations: list[float], x: list, v: list, a: list, u: list) -> TimedMotion:
+def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, knots: _Knots) -> TimedMotion:
     """The program's law sampled every period: exact, the jerk is constant over each interval."""
+    phases, durations = knots.phases, knots.durations
     steps = np.concatenate([np.full(count, duration / count) for (_, count), duration in zip(phases, durations)])
     starts = np.concatenate([[0.0], np.cumsum(steps)])
     total = float(starts[-1])
@@ -525,7 +581,7 @@ def _sampled(cell: Cell, subspace: LevelSubspace, timed: TimedMotion, phases: li
     times = np.arange(int(math.ceil(total / period - 1e-9)) + 1) * period
     index = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(steps) - 1)
     d = np.minimum(times, total)[:, None] - starts[index][:, None]
-    x, v, a, u = np.array(x), np.array(v), np.array(a), np.array(u)
+    x, v, a, u = knots.x, knots.v, knots.a, knots.u
     q = x[index] + d * v[index] + d**2 / 2 * a[index] + d**3 / 6 * u[index]
     qd = v[index] + d * a[index] + d**2 / 2 * u[index]
     qdd = a[index] + d * u[index]

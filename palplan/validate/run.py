@@ -141,8 +141,18 @@ def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None 
 
 
 def load_trajectory_cell(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None) -> Cell:
-    """The cell a trajectory is read and checked with (resolve_cell, resolve_edits)."""
-    return load_cell(resolve_cell(raw, cell_path), resolve_edits(raw, cell_path, edits) or None)
+    """The cell a trajectory is read and checked with (resolve_cell, resolve_edits). An edit that
+    the cell file refuses is named as the trajectory's own when it came from its record."""
+    resolved = resolve_edits(raw, cell_path, edits)
+    try:
+        return load_cell(resolve_cell(raw, cell_path), resolved or None)
+    except CellError as error:
+        recorded = set(resolved) - set(edits or {})
+        if error.field not in recorded:
+            raise
+        raise CellError(error.path, error.field,
+                        f"{error.reason} (an edit recorded with {raw.path} when it was planned; "
+                        "--cell checks against a file as it is)") from None
 
 
 def _recorded_cell(raw: RawTrajectory) -> dict:
