@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 _ENV = "PALPLAN_WORKERS"
+_PARENT_POLL_S = 0.5  # a child waiting for its parent looks this often whether it is still there
 
 
 def forking() -> bool:
@@ -38,6 +39,7 @@ class SharedWork:
         if not forking() or len(self._items) < 2:
             return
         context = multiprocessing.get_context("fork")
+        self._parent = os.getpid()  # a child whose parent is gone (killed: no exit handlers) stops
         self._next = context.Value("i", 0)  # the next item to take, with its lock
         self._joined = context.Event()  # set once the parent is in results()
         self._receive, send = context.Pipe(duplex=False)
@@ -61,10 +63,17 @@ class SharedWork:
     def _work(self, child: bool = False) -> dict[int, tuple[bool, Any, float]]:
         done: dict[int, tuple[bool, Any, float]] = {}
         while (index := self._take()) is not None:
-            if child and index >= self._hold_from:
-                self._joined.wait()
+            if child:
+                while index >= self._hold_from and not self._joined.wait(_PARENT_POLL_S):
+                    if self._orphaned():
+                        return done
+                if self._orphaned():
+                    return done
             done[index] = self._run(index)
         return done
+
+    def _orphaned(self) -> bool:
+        return os.getppid() != self._parent
 
     def _run(self, index: int) -> tuple[bool, Any, float]:
         """(ok, result or exception, when it was done: perf_counter, one clock for both processes)."""
@@ -75,6 +84,9 @@ class SharedWork:
 
     def _child(self, send) -> None:
         began = time.perf_counter()
+        # the parent's end of the pipe, closed here: with the parent gone, sending fails at once
+        # instead of waiting for a reader that this process itself would be
+        self._receive.close()
         try:
             done = self._work(child=True)
             send.send((done, time.perf_counter() - began))

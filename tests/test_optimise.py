@@ -202,7 +202,9 @@ def test_a_law_over_its_limits_is_slowed_along_its_own_path_until_it_keeps_them(
     less). Slowed by the least factor that brings each sampled quantity within its limit (the
     square root of the acceleration's excess: a quantity of order k scales as the factor to the
     -k), the law keeps every limit on its samples, at every instant where the first one was at
-    that instant over the factor; a law within its limits is not slowed (None)."""
+    that instant over the factor. A law within its limits is not slowed (None), nor one so far
+    over them (1000 x A1's jerk) that slowed it would be no quicker than the timing's law: an
+    iterate IPOPT lost, slowed, would last minutes (on a variant, a law of tens of GB)."""
     cell, robot = default_plan.cell, default_plan.robot
     subspace = level_subspace(cell, robot)
     motion, timed = default_plan.motions[2], default_plan.laws[2]
@@ -221,8 +223,9 @@ def test_a_law_over_its_limits_is_slowed_along_its_own_path_until_it_keeps_them(
     later = np.arange(len(slowed.positions)) * cell.motion.sample_period / factor
     for joint in range(6):
         assert np.allclose(np.interp(later, times, law.positions[:, joint]), slowed.positions[:, joint], atol=2e-5)
-    within = _bang_bang_knots(cell, subspace, start, 0.8 * robot.jerk_limit[0])
-    assert _slowed(robot, cell, subspace, motion, timed, within, _sampled(cell, subspace, timed, within)) is None
+    for jerk in (0.8, 1000.0):
+        other = _bang_bang_knots(cell, subspace, start, jerk * robot.jerk_limit[0])
+        assert _slowed(robot, cell, subspace, motion, timed, other, _sampled(cell, subspace, timed, other)) is None
 
 
 @pytest.mark.parametrize("kind, index", [("retreat", 1), ("approach", 2)])

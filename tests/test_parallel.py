@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -146,3 +151,48 @@ def test_work_inside_a_child_is_done_there_alone():
     in_child = [(shared, pids) for shared, pids in SharedWork(fn, range(6)).results() if outer not in pids]
     assert in_child, "the child took no item"
     assert all(not shared and len(pids) == 1 for shared, pids in in_child)
+
+
+_ORPHAN_SCRIPT = """
+import os, sys, time
+from palplan.parallel import SharedWork
+
+def slow(item):
+    time.sleep(0.2)
+    return item
+
+work = SharedWork(slow, list(range(100)), hold_from=int(sys.argv[1]))
+print(work._process.pid, flush=True)
+time.sleep(60)  # killed before it joins in
+"""
+
+
+@pytest.mark.parametrize("hold_from", [100, 3])
+def test_a_child_whose_parent_is_killed_stops(tmp_path, hold_from):
+    """A parent killed outright (SIGKILL, the OOM killer: no exit handlers run) leaves its forked
+    child with work it would do for no one, or waiting for the parent to join in: the child stops
+    within a second or so instead of living on."""
+    script = tmp_path / "orphan.py"
+    script.write_text(_ORPHAN_SCRIPT)
+    parent = subprocess.Popen([sys.executable, str(script), str(hold_from)], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    time.sleep(0.5)
+    assert _running(child)  # at work, or waiting
+    parent.kill()
+    parent.wait()
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        if not _running(child):
+            return
+        time.sleep(0.05)
+    os.kill(child, signal.SIGKILL)
+    raise AssertionError(f"the child {child} outlived its killed parent by 5 s")
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (an orphan that exited waits for whoever adopted it to reap it)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return fields[0] != "Z"

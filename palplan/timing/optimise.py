@@ -243,19 +243,24 @@ def _slowed(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
             knots: _Knots, law: TimedMotion) -> TimedMotion | None:
     """The law on the same path, every instant later by the least factor that brings each sampled
     quantity within its limit (a quantity of order k, speed 1 to jerk 3, scales as the factor to
-    the -k), or None where none is over (the law is over in what time does not change: a range,
-    the tilt, a line's offset). IPOPT's last iterate is most often a little over a jerk, a few
-    ms quicker than the law it would converge to: slowed, it keeps most of that."""
+    the -k); None where none is over (the law is over in what time does not change: a range, the
+    tilt, a line's offset) or where the slowed law would be no quicker than `guide` (an iterate
+    far over its limits, which slowed would last minutes). An iterate at IPOPT's iteration limit
+    can be a little over and still well ahead of every law that keeps the limits (the module's
+    note: 1.2821 s, slowed 1.2843 s, where the others took 1.3488 s and more)."""
     def excess(law: TimedMotion) -> float:
         ratios = motion_ratios(robot, cell, law.positions, motion)
         return max(float(np.max(values)) ** (1.0 / QUANTITY_ORDER[name]) for name, values in ratios.items())
 
     factor = excess(law)
-    if factor <= 1.0:
+    if not factor > 1.0:
         return None
     for _ in range(_SLOWING_ROUNDS):
         # the samples' differences scale as the law's derivatives only nearly: a little more
-        knots = knots.slowed(factor * (1.0 + _SLOWING_MARGIN))
+        factor *= 1.0 + _SLOWING_MARGIN
+        if not math.isfinite(factor) or law.duration * factor >= guide.duration:
+            return None
+        knots = knots.slowed(factor)
         law = _sampled(cell, subspace, guide, knots)
         factor = excess(law)
         if factor <= 1.0:
