@@ -115,11 +115,12 @@ def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bo
     return all_checks(robot, cell, derived, tasks, stored, poses)
 
 
-def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
-    """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json)."""
+def resolve_cell(raw: RawTrajectory, cell_path: str | None, recorded_cell: dict | None = None) -> str:
+    """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json);
+    recorded_cell: that record, if already read (_recorded_cell)."""
     if cell_path:
         return cell_path
-    recorded = _recorded_cell(raw).get("file")
+    recorded = (_recorded_cell(raw) if recorded_cell is None else recorded_cell).get("file")
     if not isinstance(recorded, str) or not recorded:
         raise TrajectoryReadError(f"{raw.path}: no cell recorded with it; name one with --cell")
     # recorded as given to `palplan plan`: relative to where it ran, which is often a parent
@@ -130,11 +131,15 @@ def resolve_cell(raw: RawTrajectory, cell_path: str | None) -> str:
     return str(recorded)
 
 
-def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None) -> dict:
+def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None,
+                  recorded_cell: dict | None = None) -> dict:
     """The cell's edits to check against: with --cell, `edits` only (the cell named as it is);
     else those recorded with the plan (`palplan plan --set`, --optimise), then `edits` on top,
     so a plan is checked against the limits it was planned under unless told otherwise."""
-    recorded = {} if cell_path else (_recorded_cell(raw).get("edits") or {})
+    if cell_path:
+        recorded = {}
+    else:
+        recorded = (_recorded_cell(raw) if recorded_cell is None else recorded_cell).get("edits") or {}
     if not isinstance(recorded, dict):
         raise TrajectoryReadError(f"{raw.path}: cell.edits is not a table of fields and values")
     return {**recorded, **(edits or {})}
@@ -143,9 +148,10 @@ def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None 
 def load_trajectory_cell(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None) -> Cell:
     """The cell a trajectory is read and checked with (resolve_cell, resolve_edits). An edit that
     the cell file refuses is named as the trajectory's own when it came from its record."""
-    resolved = resolve_edits(raw, cell_path, edits)
+    record = {} if cell_path else _recorded_cell(raw)  # read once: a CSV's is its sibling JSON, parsed
+    resolved = resolve_edits(raw, cell_path, edits, record)
     try:
-        return load_cell(resolve_cell(raw, cell_path), resolved or None)
+        return load_cell(resolve_cell(raw, cell_path, record), resolved or None)
     except CellError as error:
         recorded = set(resolved) - set(edits or {})
         if error.field not in recorded:
