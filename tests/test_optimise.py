@@ -29,6 +29,7 @@ from palplan.timing.optimise import (
     _Knots,
     _sampled,
     _slowed,
+    _solved,
     _verdict,
     optimised,
     symbolic_tool_position,
@@ -228,6 +229,52 @@ def test_a_law_over_its_limits_is_slowed_along_its_own_path_until_it_keeps_them(
         assert _slowed(robot, cell, subspace, motion, timed, other, _sampled(cell, subspace, timed, other)) is None
 
 
+def test_the_first_iterate_over_a_limit_is_slowed_where_solving_again_loses_it(default_plan, monkeypatch):
+    """IPOPT's first iterate a little over a limit (A1's jerk 1.01 x, as a converged iterate is
+    over its bounds by IPOPT's tolerance) and the program solved again from it lost (1000 x): the
+    first one slowed is kept, within every limit. (Before, only the second was slowed: none was
+    kept.)"""
+    cell, robot = default_plan.cell, default_plan.robot
+    subspace = level_subspace(cell, robot)
+    motion, timed = default_plan.motions[2], default_plan.laws[2]
+    iterates = iter([_bang_bang_knots(cell, subspace, motion.end.q, 1.01 * robot.jerk_limit[0]),
+                     _bang_bang_knots(cell, subspace, motion.end.q, 1000.0 * robot.jerk_limit[0])])
+    monkeypatch.setattr("palplan.timing.optimise._solve", lambda *args, **kwargs: next(iterates))
+    free = OptimiserChecks(states_free=lambda kind, states: True, state_free=lambda kind, q: True,
+                           transit_room=lambda q: 1.0, radii=np.ones(6), max_step=0.01)
+    law, verdict, _, _ = _solved(robot, cell, subspace, motion, timed, tool_expressions(robot), free, (),
+                                 frozenset({"transit"}))
+    assert verdict == "ok"
+    assert max(float(np.max(r)) for r in motion_ratios(robot, cell, law.positions, motion).values()) <= 1.0
+    assert 0.8 < law.duration <= 0.8 * 1.01 ** (1 / 3) * 1.002
+
+
+def test_the_exact_hessian_takes_a_free_motions_tilted_program_further(default_plan):
+    """Motion 9 (release box 4 -> grasp box 5): with L-BFGS its tilted program stops near its
+    start, slower than the level one (1.386 s against 1.281 s); with the exact Hessian it
+    converges to 1.195 s, the tool tilted within the limit on the transit, level enough on the
+    lines, and the plan with it passes every check."""
+    robot, cell = default_plan.robot, default_plan.cell
+    index = 8
+    motion, timed = default_plan.motions[index], default_plan.laws[index]
+    laws = {}
+    for programs in ((), ("free tilted",)):
+        result = replace(default_plan, cell=replace(cell, optimiser=replace(cell.optimiser,
+                                                                            exact_hessian=frozenset(programs))))
+        laws[programs] = _stage(result)[1](motion, timed)
+    lbfgs, exact = laws[()], laws[("free tilted",)]
+    assert lbfgs.optimised and exact.optimised
+    assert exact.duration < lbfgs.duration - 0.05
+    tilt = np.arccos(np.clip(-tool_poses(robot, exact.positions)[:, 2, 2], -1.0, 1.0))
+    assert cell.motion.tilt_max >= float(np.max(tilt)) > 0.5 * cell.motion.tilt_max
+    plan_laws = list(default_plan.laws)
+    plan_laws[index] = exact
+    trajectory = assemble(default_plan.motions, plan_laws, default_plan.tasks, cell.motion.sample_period,
+                          cell.motion.dwell)
+    failed = [c.line() for c in check_trajectory(robot, cell, trajectory) if not c.ok]
+    assert not failed, failed
+
+
 @pytest.mark.parametrize("kind, index", [("retreat", 1), ("approach", 2)])
 def test_a_law_whose_line_is_short_on_its_samples_is_not_ok(default_plan, kind, index):
     """A law's lines are measured on its samples as the validator measures them (the height the
@@ -365,6 +412,10 @@ def test_plan_with_optimise_writes_a_shorter_trajectory_that_validates(tmp_path,
     ("optimiser.enabled", "yes", "true or false"),
     ("optimiser.iterations", 0, "at least 1"),
     ("optimiser.tilt_iterations", 0, "at least 1"),
+    ("optimiser.exact_iterations", 0, "at least 1"),
+    ("optimiser.exact_hessian", "free tilted", "a list of distinct names"),
+    ("optimiser.exact_hessian", ["free"], "'free tilted'"),
+    ("optimiser.exact_hessian", ["free tilted", "free tilted"], "distinct"),
     ("optimiser.tilt", "yes", "true or false"),
     ("optimiser.line_knot_share", 0.0, "optimiser.line_knot_share"),
     ("optimiser.line_sample_share", 1.5, "at most"),

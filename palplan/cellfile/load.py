@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from palplan.cellfile.schema import (
+    PROGRAMS,
     BoxSpec,
     Cell,
     IKSettings,
@@ -64,6 +65,13 @@ class _Reader:
         if not isinstance(value, str) or not value:
             raise self.fail(field, f"must be a non-empty string, got {value!r}")
         return value
+
+    def subset(self, field: str, allowed: tuple[str, ...]) -> frozenset[str]:
+        value = self._lookup(field)
+        if not isinstance(value, list) or any(v not in allowed for v in value) or len(set(value)) != len(value):
+            raise self.fail(field, f"must be a list of distinct names among {', '.join(repr(a) for a in allowed)}, "
+                                   f"got {value!r}")
+        return frozenset(value)
 
     def boolean(self, field: str) -> bool:
         value = self._lookup(field)
@@ -222,6 +230,8 @@ def _optimiser(reader: _Reader) -> OptimiserSettings:
                              tilt_aim=reader.number("optimiser.tilt_aim", positive=True, max_value=1.0),
                              iterations=reader.integer("optimiser.iterations", min_value=1),
                              tilt_iterations=reader.integer("optimiser.tilt_iterations", min_value=1),
+                             exact_hessian=reader.subset("optimiser.exact_hessian", PROGRAMS),
+                             exact_iterations=reader.integer("optimiser.exact_iterations", min_value=1),
                              tube_margin=reader.number("optimiser.tube_margin_m", min_value=0.0),
                              tube_window_knots=reader.integer("optimiser.tube_window_knots", min_value=1),
                              tube_rounds=reader.integer("optimiser.tube_rounds", min_value=0),

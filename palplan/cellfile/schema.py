@@ -118,6 +118,10 @@ class TimingSettings:
     clock_attempts: int  # clocks tried, the aim lowered around every measured peak over a limit
 
 
+# the optimiser's programs by the motion (a box held or not) and the tool (level or free to tilt)
+PROGRAMS = ("free level", "free tilted", "held level", "held tilted")
+
+
 @dataclass(frozen=True)
 class OptimiserSettings:
     enabled: bool  # each motion's law then optimised in joint space (timing/optimise.py)
@@ -127,6 +131,8 @@ class OptimiserSettings:
     tilt_aim: float  # fraction of the tilt limit it aims at (the tool tilts further between the knots)
     iterations: int  # IPOPT's iterations at most, per program
     tilt_iterations: int  # the same for the programs where the tool may tilt
+    exact_hessian: frozenset[str]  # the programs (of PROGRAMS) IPOPT solves with the exact Hessian, not L-BFGS
+    exact_iterations: int  # IPOPT's iterations at most in those
     tube_margin: float  # m: kept from the room inside the tube around the timing's law
     tube_window_knots: int  # the tube around the collisions: the knots this near one
     tube_rounds: int  # programs solved again, each with the tube around its predecessor's collisions too

@@ -33,10 +33,16 @@ exact distances, less its inflation) linear in the joints about its states, at l
 round after round, re-made about each new law that collides. Where the tube holds a knot near the
 slower law it started from, these rows let the law stay near the quicker one that collided (on
 the default cell 20.124 -> 20.024 s, four held motions 8-49 ms quicker). A law
-over a limit (IPOPT's last iterate, most often where it ran out of iterations) is solved once
-more from itself; still over one, it is slowed along its own path by the least factor that brings
-its samples within every limit (the long job's motion from the full pallet to the next one's
-first pick: 1.2821 s over a limit, 1.2843 s slowed, where the timing's law takes 1.3488 s). The
+over a limit (IPOPT's last iterate: converged, over its bounds by IPOPT's tolerance, or out of
+iterations) is slowed along its own path by the least factor that brings its samples within every
+limit, and solved once more from itself, that law slowed too where it is over one; the quicker
+that passes counts (the long job's motion from the full pallet to the next one's first pick:
+1.2821 s over a limit, 1.2843 s slowed, where the timing's law takes 1.3488 s). IPOPT takes the
+Lagrangian's Hessian exact (CasADi's second derivatives) in the programs named in
+optimiser.exact_hessian, by L-BFGS in the others: L-BFGS left the free motions' tilted programs
+near their start, slower than the level ones, where exact they converge in 30-60 iterations to
+laws 40-90 ms quicker (default cell 19.936 -> 19.612 s); the held motions' programs, with the
+box's rows at every knot, took minutes exact and came no quicker. The
 quickest law that passes the fit's own measures (every limit) and the
 checks is kept if it is quicker than the timing's, which stays otherwise, so this stage can only
 shorten a plan. The same program from the same start gives the same law (a test solves one
@@ -221,21 +227,34 @@ def _solved(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
             tools: ToolExpressions, checks: OptimiserChecks, tube: tuple[int, ...], level: frozenset[str],
             warm: TimedMotion | None = None, avoid: np.ndarray | None = None
             ) -> tuple[TimedMotion, str, np.ndarray, str | None]:
-    """_solve's law and its _verdict; over a limit (IPOPT's last iterate, most often where it ran
-    out of iterations, a little over one), the same program once more from there; still over one,
-    that law slowed until its speeds, accelerations and jerks are within their limits (_slowed)."""
+    """_solve's law and its _verdict. Over a limit (IPOPT's last iterate: converged, its bounds
+    held only to IPOPT's tolerance, or out of iterations, a little over one), it is slowed until
+    its speeds, accelerations and jerks are within their limits (_slowed), and the same program is
+    solved once more from it, that law slowed too where it is over one: the quickest of them that
+    passes is kept. (A converged iterate 7e-5 over A1's jerk, slowed by 2e-5, kept 1.3090 s where
+    the program solved again from it went 51 x over the jerk limit.) Where none passes, the last
+    one's verdict."""
     knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
     law = _sampled(cell, subspace, guide, knots)
     verdict, where, line = _verdict(robot, cell, motion, law, checks)
-    if verdict == "limits":
-        knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
-        law = _sampled(cell, subspace, guide, knots)
-        verdict, where, line = _verdict(robot, cell, motion, law, checks)
+    if verdict != "limits":
+        return law, verdict, where, line
+    passed = []
+    first = _slowed(robot, cell, subspace, motion, guide, knots, law)
+    if first is not None and _verdict(robot, cell, motion, first, checks)[0] == "ok":
+        passed.append(first)
+    knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
+    law = _sampled(cell, subspace, guide, knots)
+    verdict, where, line = _verdict(robot, cell, motion, law, checks)
     if verdict == "limits":
         slowed = _slowed(robot, cell, subspace, motion, guide, knots, law)
         if slowed is not None:
             law = slowed
             verdict, where, line = _verdict(robot, cell, motion, law, checks)
+    if verdict == "ok":
+        passed.append(law)
+    if passed:
+        return min(passed, key=lambda x: x.duration), "ok", np.zeros(0), None
     return law, verdict, where, line
 
 
@@ -383,12 +402,17 @@ def _solve(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Motio
     for variable, name in ((x, "x"), (v, "v"), (a, "a"), (u, "u")):
         program.start(variable, np.array(guess[name]).T)
     program.start(durations, np.array([[next(s[2] - s[1] for s in begin.spans if s[0] == kind)] for kind, _ in phases]))
-    # the tilted program converges more slowly (at the default cell's 150 iterations its laws came
-    # to 20.21 s, at 300 to 20.12 s, at 500 to 20.12 s): its own count, and its own solvers
+    # by L-BFGS the tilted program converges more slowly (at the default cell's 150 iterations
+    # its laws came to 20.21 s, at 300 to 20.12 s, at 500 to 20.12 s): its own count; with the
+    # exact Hessian a program converges in 30-60 or not at all (its iterations then slow, each
+    # regularised again and again): exact_iterations. Each kind its own solvers
     tilted = not level >= {kind for kind, _ in phases}
-    iterations = cell.optimiser.tilt_iterations if tilted else cell.optimiser.iterations
-    shape = (tuple(phases), tuple(knots), iterations, avoid is not None)  # what makes every expression
-    solution = program.solve(ca.sum1(durations), iterations, tools.solvers, shape)
+    program_kind = f"{'free' if motion.held is None else 'held'} {'tilted' if tilted else 'level'}"
+    hessian = "exact" if program_kind in cell.optimiser.exact_hessian else "limited-memory"
+    iterations = (cell.optimiser.exact_iterations if hessian == "exact" else
+                  cell.optimiser.tilt_iterations if tilted else cell.optimiser.iterations)
+    shape = (tuple(phases), tuple(knots), iterations, avoid is not None, hessian)  # what makes every expression
+    solution = program.solve(ca.sum1(durations), iterations, hessian, tools.solvers, shape)
     return _Knots(tuple(phases), tuple(float(d) for d in solution(durations).ravel()),
                   *(np.asarray(solution(value)).T for value in (x, v, a, u)))
 
@@ -711,17 +735,19 @@ class _Program:
         self._high.append(np.broadcast_to(np.ravel(high, order="F"), flat.shape[:1]) if np.size(high) > 1
                           else np.full(flat.shape[0], float(high)))
 
-    def solve(self, objective: ca.MX, iterations: int, solvers: dict, shape: tuple) -> Callable[[ca.MX], np.ndarray]:
+    def solve(self, objective: ca.MX, iterations: int, hessian: str, solvers: dict,
+              shape: tuple) -> Callable[[ca.MX], np.ndarray]:
         """The values of the variables at IPOPT's last iterate (converged or not: the caller
-        checks the law itself). `solvers`: built ones by `shape`, which must fix every expression
-        (only bounds, parameters and starts may differ)."""
+        checks the law itself), with the Lagrangian's Hessian `hessian` (IPOPT's
+        hessian_approximation). `solvers`: built ones by `shape`, which must fix every expression
+        and the Hessian (only bounds, parameters and starts may differ)."""
         sizes = (sum(v.numel() for v in self._variables), sum(c.numel() for c in self._constraints))
         if shape in solvers:
             solver, built_sizes = solvers[shape]
             if built_sizes != sizes:
                 raise AssertionError(f"a program of shape {shape} with other sizes: {sizes}, not {built_sizes}")
         else:
-            solver = self._solver(objective, iterations)
+            solver = self._solver(objective, iterations, hessian)
             solvers[shape] = (solver, sizes)
 
         def flat(parts: list[np.ndarray]) -> np.ndarray:
@@ -739,7 +765,7 @@ class _Program:
 
         return value
 
-    def _solver(self, objective: ca.MX, iterations: int) -> ca.Function:
+    def _solver(self, objective: ca.MX, iterations: int, hessian: str) -> ca.Function:
         w = ca.vertcat(*(ca.vec(v) for v in self._variables))
         # expanded to scalar expressions: seconds to build, but every iteration several times quicker
         p = ca.vertcat(*(symbol for symbol, _ in self._parameters))
@@ -748,4 +774,4 @@ class _Program:
                             "ipopt": {"print_level": 0, "max_iter": iterations, "tol": 1e-6, "sb": "yes",
                                       "warm_start_init_point": "yes", "mu_init": 1e-5, "bound_push": 1e-8,
                                       "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
-                                      "mu_strategy": "adaptive", "hessian_approximation": "limited-memory"}})
+                                      "mu_strategy": "adaptive", "hessian_approximation": hessian}})
