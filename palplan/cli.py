@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "written to out/<cell>-<N>-pallets/ when more than one")
     plan.add_argument("--optimise", action="store_true",
                       help="optimise each motion's law in joint space too (the cell's [optimiser], IPOPT): "
-                           "a shorter trajectory (about 9 %%) for 30-60x the planning time")
+                           "a shorter trajectory (about 11 %%) for 30-60x the planning time")
     _set_option(plan, "set a field of the cell file for this plan, FIELD as the errors name it and VALUE "
                       "in TOML (--set motion.tilt_max_deg=1.5 --set optimiser.tilt=false); recorded with "
                       "the trajectory, whose validation then uses it too")
