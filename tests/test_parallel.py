@@ -146,11 +146,15 @@ def test_work_inside_a_child_is_done_there_alone():
             import time
             time.sleep(0.1)  # the child takes items meanwhile
         inner = SharedWork(lambda k: os.getpid(), range(4))
-        return inner.shared, set(inner.results())
+        return os.getpid(), inner.shared, set(inner.results())
 
-    in_child = [(shared, pids) for shared, pids in SharedWork(fn, range(6)).results() if outer not in pids]
+    # by who took the item (the parent's own inner work may be done all by its own child, whose
+    # pid is not the parent's either: the test once took that for the child's)
+    results = SharedWork(fn, range(6)).results()
+    in_child = [(pid, shared, pids) for pid, shared, pids in results if pid != outer]
     assert in_child, "the child took no item"
-    assert all(not shared and len(pids) == 1 for shared, pids in in_child)
+    assert all(not shared and pids == {pid} for pid, shared, pids in in_child)
+    assert all(shared for pid, shared, _ in results if pid == outer)
 
 
 _ORPHAN_SCRIPT = """
