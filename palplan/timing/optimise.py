@@ -231,9 +231,9 @@ def _solved(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
     held only to IPOPT's tolerance, or out of iterations, a little over one), it is slowed until
     its speeds, accelerations and jerks are within their limits (_slowed), and the same program is
     solved once more from it, that law slowed too where it is over one: the quickest of them that
-    passes is kept. (A converged iterate 7e-5 over A1's jerk, slowed by 2e-5, kept 1.3090 s where
-    the program solved again from it went 51 x over the jerk limit.) Where none passes, the last
-    one's verdict."""
+    passes is kept. (Motion 5 of the default cell at optimiser.aim 1.0: a converged iterate 7e-5
+    over A1's jerk, slowed by 2e-5, kept 1.3090 s where the program solved again from it went 51 x
+    over the jerk limit.) Where none passes, the last one's verdict."""
     knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
     law = _sampled(cell, subspace, guide, knots)
     verdict, where, line = _verdict(robot, cell, motion, law, checks)
