@@ -234,28 +234,28 @@ def _solved(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: Moti
     passes is kept. (Motion 5 of the default cell at optimiser.aim 1.0: a converged iterate 7e-5
     over A1's jerk, slowed by 2e-5, kept 1.3090 s where the program solved again from it went 51 x
     over the jerk limit.) Where none passes, the last one's verdict."""
-    knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid)
-    law = _sampled(cell, subspace, guide, knots)
-    verdict, where, line = _verdict(robot, cell, motion, law, checks)
-    if verdict != "limits":
-        return law, verdict, where, line
-    passed = []
-    first = _slowed(robot, cell, subspace, motion, guide, knots, law)
-    if first is not None and _verdict(robot, cell, motion, first, checks)[0] == "ok":
-        passed.append(first)
-    knots = _solve(robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=law, avoid=avoid)
-    law = _sampled(cell, subspace, guide, knots)
-    verdict, where, line = _verdict(robot, cell, motion, law, checks)
-    if verdict == "limits":
-        slowed = _slowed(robot, cell, subspace, motion, guide, knots, law)
-        if slowed is not None:
-            law = slowed
-            verdict, where, line = _verdict(robot, cell, motion, law, checks)
-    if verdict == "ok":
-        passed.append(law)
+    iterate, first, *judged = _judged(robot, cell, subspace, motion, guide, checks, _solve(
+        robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=warm, avoid=avoid))
+    if first is iterate and judged[0] != "limits":  # as solved, and not over a limit: ok, short or colliding
+        return first, *judged
+    _, law, verdict, where, line = _judged(robot, cell, subspace, motion, guide, checks, _solve(
+        robot, cell, subspace, motion, guide, tools, checks, tube, level, warm=iterate, avoid=avoid))
+    passed = [x for x, x_verdict in ((first, judged[0]), (law, verdict)) if x_verdict == "ok"]
     if passed:
         return min(passed, key=lambda x: x.duration), "ok", np.zeros(0), None
     return law, verdict, where, line
+
+
+def _judged(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
+            checks: OptimiserChecks, knots: _Knots) -> tuple[TimedMotion, TimedMotion, str, np.ndarray, str | None]:
+    """The knots' law as solved, and the law judged with its _verdict: that one, or, where it is
+    over a limit, it slowed (_slowed) where that can be done."""
+    law = _sampled(cell, subspace, guide, knots)
+    verdict = _verdict(robot, cell, motion, law, checks)
+    slowed = _slowed(robot, cell, subspace, motion, guide, knots, law) if verdict[0] == "limits" else None
+    if slowed is None:
+        return law, law, *verdict
+    return law, slowed, *_verdict(robot, cell, motion, slowed, checks)
 
 
 def _slowed(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: MotionPath, guide: TimedMotion,
