@@ -17,13 +17,16 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 from palplan import __version__
 from palplan.baseline import run_report_controller
+from palplan.bench_targets import load_targets, target_rows
 from palplan.bounds import line_aware_bound, physical_bound
 from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
+from palplan.errors import CellError
 from palplan.export.atomic import write_files_atomically
 from palplan.export.bundle import planned_files
 from palplan.path_bound import path_bound
@@ -97,7 +100,7 @@ def job_figures(cell: str, pallets: int, repeat: int, edits: dict | None = None)
     along = path_bound(result.robot, result.cell, result.trajectory)
     controller = report_controller(result)
     return {
-        "pallets": pallets, "boxes": boxes, "repetitions": repeat,
+        "cell_name": result.cell.name, "pallets": pallets, "boxes": boxes, "repetitions": repeat,
         "wall_s": {"median": statistics.median(walls), "min": min(walls), "max": max(walls)},
         "wall_to_export_s": {"median": statistics.median(to_export), "min": min(to_export), "max": max(to_export)},
         "stage_wall_s_median": stages,
@@ -193,7 +196,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out")
     parser.add_argument("--optimise", action="store_true",
                         help="with the cell's optimiser on (palplan plan --optimise)")
+    parser.add_argument("--targets", default="cell/benchmark.toml",
+                        help="the targets and the other planners' figures the results are held against")
     args = parser.parse_args(argv)
+    try:
+        targets = load_targets(args.targets)  # before the runs: a bad file fails at once
+    except CellError as exc:
+        print(f"palplan-bench: error: {exc}", file=sys.stderr)
+        return 2
     edits = {"optimiser.enabled": True} if args.optimise else None
     figures = {"cell": args.cell, "optimiser": args.optimise, "default": job_figures(args.cell, 1, args.repeat, edits)}
     figures["default"]["command_wall_s"] = command_figures(args.cell, args.repeat, args.optimise)
@@ -201,6 +211,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.long_pallets > 0:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
+    rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
+    print(f"targets ({args.targets}){', with the optimiser' if args.optimise else ''}:")
+    for row in rows:
+        print("  " + row.line())
+    figures["targets"] = {"file": args.targets, "rows": [asdict(row) for row in rows]}
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
     print(f"wrote {args.out}/bench.json")
     return 0

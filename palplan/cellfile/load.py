@@ -29,7 +29,7 @@ from palplan.errors import CellError
 _ALGORITHMS = ("RRTConnect", "RRT", "BKPIECE1", "KPIECE1", "LBKPIECE1", "PRM")
 
 
-class _Reader:
+class TomlReader:
     """Typed access to one TOML document, raising CellError with the dotted field name."""
 
     def __init__(self, path: str, data: dict[str, Any]) -> None:
@@ -100,14 +100,14 @@ class _Reader:
                          for i, v in enumerate(value)], dtype=float)
 
 
-def _fractions(reader: _Reader, field: str) -> tuple[float, ...]:
+def _fractions(reader: TomlReader, field: str) -> tuple[float, ...]:
     value = reader._lookup(field)
     if not isinstance(value, list) or not value:
         raise reader.fail(field, f"must be a non-empty list of numbers in (0, 1], got {value!r}")
     return tuple(_check_number(reader, f"{field}[{i}]", v, True, None, 1.0) for i, v in enumerate(value))
 
 
-def _signed_fractions(reader: _Reader, field: str) -> tuple[float, ...]:
+def _signed_fractions(reader: TomlReader, field: str) -> tuple[float, ...]:
     """A list (maybe empty) of non-zero numbers in [-1, 1]: zero is always tried."""
     value = reader._lookup(field)
     if not isinstance(value, list):
@@ -118,7 +118,7 @@ def _signed_fractions(reader: _Reader, field: str) -> tuple[float, ...]:
     return numbers
 
 
-def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
+def _increasing_positive(reader: TomlReader, field: str) -> tuple[float, ...]:
     value = reader._lookup(field)
     if not isinstance(value, list):
         raise reader.fail(field, f"must be a list of numbers, got {value!r}")
@@ -128,7 +128,7 @@ def _increasing_positive(reader: _Reader, field: str) -> tuple[float, ...]:
     return tuple(numbers)
 
 
-def _rate_range(reader: _Reader, field: str) -> tuple[float, float]:
+def _rate_range(reader: TomlReader, field: str) -> tuple[float, float]:
     """[lowest, highest]: 0 < lowest <= 1 <= highest (the old clock, rate 1, must lie within)."""
     value = reader._lookup(field)
     if not isinstance(value, list) or len(value) != 2:
@@ -138,7 +138,7 @@ def _rate_range(reader: _Reader, field: str) -> tuple[float, float]:
     return lowest, highest
 
 
-def _check_number(reader: _Reader, field: str, value: Any, positive: bool,
+def _check_number(reader: TomlReader, field: str, value: Any, positive: bool,
                   min_value: float | None, max_value: float | None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise reader.fail(field, f"must be a number, got {value!r}")
@@ -178,7 +178,7 @@ def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
         for field, value in edits.items():
             _set_field(shown, data, field, value)
         raw += repr(sorted(edits.items())).encode()
-    reader = _Reader(shown, data)
+    reader = TomlReader(shown, data)
 
     robot = _robot(reader, file_path.parent)
     obstacles = _obstacles(reader)
@@ -218,7 +218,7 @@ def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
     return cell
 
 
-def _optimiser(reader: _Reader) -> OptimiserSettings:
+def _optimiser(reader: TomlReader) -> OptimiserSettings:
     field = "optimiser.knots"
     knots = reader._lookup(field)
     if (not isinstance(knots, list) or len(knots) != 3
@@ -272,7 +272,7 @@ def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None
             node = node[name]
 
 
-def _robot(reader: _Reader, base_dir: Path) -> RobotSpec:
+def _robot(reader: TomlReader, base_dir: Path) -> RobotSpec:
     urdf_name = reader.string("robot.urdf")
     urdf_path = (base_dir / urdf_name).resolve()
     try:
@@ -298,14 +298,14 @@ def _robot(reader: _Reader, base_dir: Path) -> RobotSpec:
     )
 
 
-def _obstacles(reader: _Reader) -> tuple[Obstacle, ...]:
+def _obstacles(reader: TomlReader) -> tuple[Obstacle, ...]:
     raw = reader._lookup("obstacles")
     if not isinstance(raw, list) or not raw:
         raise reader.fail("obstacles", "must be a non-empty array of tables ([[obstacles]])")
     result: list[Obstacle] = []
     for i, item in enumerate(raw):
         field = f"obstacles[{i}]"
-        sub = _Reader(reader.path, {"o": item})
+        sub = TomlReader(reader.path, {"o": item})
         try:
             name = sub.string("o.name")
             shape = sub.string("o.shape")
@@ -325,7 +325,7 @@ def _obstacles(reader: _Reader) -> tuple[Obstacle, ...]:
     return tuple(result)
 
 
-def _pallet(reader: _Reader, names: set[str]) -> PalletSpec:
+def _pallet(reader: TomlReader, names: set[str]) -> PalletSpec:
     obstacle = reader.string("pallet.obstacle")
     if obstacle not in names:
         raise reader.fail("pallet.obstacle", f"names no obstacle (known: {sorted(names)})")
@@ -337,14 +337,14 @@ def _pallet(reader: _Reader, names: set[str]) -> PalletSpec:
                       yaw=math.radians(reader.number("pallet.yaw_deg")))
 
 
-def _pair(reader: _Reader, value: Any, field: str) -> np.ndarray:
+def _pair(reader: TomlReader, value: Any, field: str) -> np.ndarray:
     if not isinstance(value, list) or len(value) != 2:
         raise reader.fail(field, f"must be [x, y], got {value!r}")
     return np.array([_check_number(reader, f"{field}[{k}]", v, False, None, None)
                      for k, v in enumerate(value)])
 
 
-def _motion(reader: _Reader) -> MotionRules:
+def _motion(reader: TomlReader) -> MotionRules:
     return MotionRules(
         tilt_max=math.radians(reader.number("motion.tilt_max_deg", positive=True, max_value=90.0)),
         box_acceleration_max=reader.number("motion.box_acceleration_max_m_s2", positive=True),
@@ -358,7 +358,7 @@ def _motion(reader: _Reader) -> MotionRules:
     )
 
 
-def _ik(reader: _Reader) -> IKSettings:
+def _ik(reader: TomlReader) -> IKSettings:
     return IKSettings(
         gain=reader.number("ik.gain", positive=True),
         tolerance=reader.number("ik.tolerance", positive=True),
@@ -371,7 +371,7 @@ def _ik(reader: _Reader) -> IKSettings:
     )
 
 
-def _planner(reader: _Reader) -> PlannerSettings:
+def _planner(reader: TomlReader) -> PlannerSettings:
     algorithm = reader.string("planner.algorithm")
     if algorithm not in _ALGORITHMS:
         raise reader.fail("planner.algorithm", f"must be one of {list(_ALGORITHMS)}, got {algorithm!r}")
@@ -388,7 +388,7 @@ def _planner(reader: _Reader) -> PlannerSettings:
     )
 
 
-def _check_consistency(reader: _Reader, cell: Cell) -> None:
+def _check_consistency(reader: TomlReader, cell: Cell) -> None:
     """Cross-field checks that a single field's type check cannot see."""
     for table, settings in (("planner", cell.planner), ("optimiser", cell.optimiser)):
         if settings.check_step > settings.padding:
