@@ -212,10 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
-    print(f"targets ({args.targets}){', with the optimiser' if args.optimise else ''}:")
+    print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:
         print("  " + row.line())
-    figures["targets"] = {"file": args.targets, "rows": [asdict(row) for row in rows]}
+    figures["targets"] = {"file": targets.path, "rows": [asdict(row) for row in rows]}
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
     print(f"wrote {args.out}/bench.json")
     return 0
