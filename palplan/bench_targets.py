@@ -56,12 +56,12 @@ def load_targets(path: str | Path) -> BenchTargets:
     if not isinstance(others_data, list):
         raise reader.fail("others", "must be an array of tables ([[others]])")
     others = []
-    for i in range(len(others_data)):
+    for i, entry in enumerate(others_data):
         field = f"others[{i}]"
-        if not isinstance(others_data[i], dict):
+        if not isinstance(entry, dict):
             raise reader.fail(field, "must be a table")
-        _known(reader, field, others_data[i], _OTHER_FIELDS)
-        other = TomlReader(shown, {field: others_data[i]})
+        _known(reader, field, entry, _OTHER_FIELDS)
+        other = TomlReader(shown, {field: entry})
         others.append(OtherPlanner(
             name=other.string(f"{field}.name"), compared_on=other.string(f"{field}.compared_on"),
             trajectory_s=other.number(f"{field}.trajectory_s", positive=True),

@@ -115,12 +115,12 @@ def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bo
     return all_checks(robot, cell, derived, tasks, stored, poses)
 
 
-def resolve_cell(raw: RawTrajectory, cell_path: str | None, recorded_cell: dict | None = None) -> str:
-    """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json);
-    recorded_cell: that record, if already read (_recorded_cell)."""
+def resolve_cell(raw: RawTrajectory, cell_path: str | None, record: dict) -> str:
+    """--cell, else the cell recorded in the JSON (or in a CSV's sibling trajectory.json): `record`,
+    as _recorded_cell reads it."""
     if cell_path:
         return cell_path
-    recorded = (_recorded_cell(raw) if recorded_cell is None else recorded_cell).get("file")
+    recorded = record.get("file")
     if not isinstance(recorded, str) or not recorded:
         raise TrajectoryReadError(f"{raw.path}: no cell recorded with it; name one with --cell")
     # recorded as given to `palplan plan`: relative to where it ran, which is often a parent
@@ -131,15 +131,11 @@ def resolve_cell(raw: RawTrajectory, cell_path: str | None, recorded_cell: dict 
     return str(recorded)
 
 
-def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None = None,
-                  recorded_cell: dict | None = None) -> dict:
+def resolve_edits(raw: RawTrajectory, cell_path: str | None, edits: dict | None, record: dict) -> dict:
     """The cell's edits to check against: with --cell, `edits` only (the cell named as it is);
-    else those recorded with the plan (`palplan plan --set`, --optimise), then `edits` on top,
-    so a plan is checked against the limits it was planned under unless told otherwise."""
-    if cell_path:
-        recorded = {}
-    else:
-        recorded = (_recorded_cell(raw) if recorded_cell is None else recorded_cell).get("edits") or {}
+    else those recorded with the plan (`record`: `palplan plan --set`, --optimise), then `edits` on
+    top, so a plan is checked against the limits it was planned under unless told otherwise."""
+    recorded = {} if cell_path else (record.get("edits") or {})
     if not isinstance(recorded, dict):
         raise TrajectoryReadError(f"{raw.path}: cell.edits is not a table of fields and values")
     return {**recorded, **(edits or {})}
