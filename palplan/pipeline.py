@@ -23,6 +23,7 @@ from palplan.planning.motions import motion_paths, rest_lines, rest_states
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
 from palplan.progress import reporter
 from palplan.robot.model import RobotModel, load_robot
+from palplan.shift_pipeline import ShiftResult, shift_motions, shift_result, shift_timeline, shift_trajectory
 from palplan.timing.fit import TimedMotion
 from palplan.timing.motion import time_motion
 from palplan.trajectory.assemble import assemble
@@ -41,6 +42,7 @@ class PlanResult:
     checks: list[CheckResult]
     stage_seconds: dict[str, float] = field(default_factory=dict)
     laws: list[TimedMotion] = field(default_factory=list)  # per motion, its time law (a repeated one shared)
+    shift: ShiftResult | None = None  # a production shift's timeline and report
 
     def summary(self) -> dict:
         return job_summary(self.trajectory, self.tasks)
@@ -150,9 +152,10 @@ def plan(cell_path: str, pallets: int = 1,
     cell = watch.run("cell", load_cell, cell_path, edits)
     robot = watch.run("robot model", load_robot, cell)
     if cell.production is not None:
-        raise CellError(cell.path, "production", "a production shift is read and checked, and scheduled by "
-                        "palplan.production, but this version does not plan it into a trajectory yet: plan the "
-                        "cell without its [production] table")
+        if pallets != 1:
+            raise CellError(cell.path, "--pallets", "a production shift's pallets are its own "
+                            "(production.shift_pallets or production.shift_s): plan it without --pallets")
+        return _plan_shift(cell, robot, watch, on_assembled)
     check_job_size(cell, pallets)
     tasks = box_tasks(cell, pallets)
     conflicts = resting_box_conflicts(cell, tasks)
@@ -185,3 +188,30 @@ def plan(cell_path: str, pallets: int = 1,
         raise PlanningError(f"{cell.path}: the planned trajectory fails its own checks:\n{detail}")
     return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=motions, trajectory=trajectory,
                       checks=checks, stage_seconds=watch.seconds, laws=timed)
+
+
+def _plan_shift(cell: Cell, robot: RobotModel, watch: _Stopwatch,
+                on_assembled: Callable[[Cell, RobotModel, list[BoxTask], Trajectory], None] | None) -> PlanResult:
+    """A production shift (shift_pipeline.py): its motions planned and timed once, the timeline,
+    the trajectory walking it, then every check, the shift's own among them."""
+    subspace = level_subspace(cell, robot)
+    inflate = cell.motion.clearance_min + cell.planner.padding
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, inflate)
+    max_step = cell.planner.check_step / reduced_step_factor(radii)
+    shift = shift_motions(cell, robot, subspace, lambda tasks: FastWorld(cell, robot, inflate, tasks), watch.run,
+                          max_step)
+    optimise = watch.run("optimiser set-up", _optimiser, robot, cell, subspace, shift.slots,
+                         prims) if cell.optimiser.enabled else None
+    laws = watch.run("timing", _time_motions, robot, cell, subspace, shift.motions, shift.world, max_step, optimise)
+    timeline = watch.run("schedule", shift_timeline, cell, shift, laws)
+    trajectory, tasks = watch.run("assembly", shift_trajectory, cell, shift, laws, timeline)
+    if on_assembled is not None:
+        on_assembled(cell, robot, tasks, trajectory)
+    checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
+    failed = [c for c in checks if not c.ok]
+    if failed:
+        detail = "\n".join("  " + c.line() for c in failed)
+        raise PlanningError(f"{cell.path}: the planned shift fails its own checks:\n{detail}")
+    return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=shift.motions, trajectory=trajectory,
+                      checks=checks, stage_seconds=watch.seconds, laws=laws, shift=shift_result(shift, timeline))

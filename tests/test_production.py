@@ -420,11 +420,3 @@ def test_a_duration_shift_reads_its_arrivals_to_its_end(shift_copy):
     rules = shift_rules(scenario, (0, 0, 1, 1, 2, 2))
     assert rules.shift_s == 60.0 and all(t <= 60.0 for t in rules.arrivals_s)
     assert len(rules.arrivals_s) == math.floor(60.0 / 3.75) + 1 or rules.arrivals_s[-1] + 3.75 > 60.0
-
-
-def test_a_shift_is_refused_by_plan_until_it_is_planned_into_a_trajectory(shift_copy, tmp_path, capsys):
-    """A scenario is never ignored: planning its cell as a one-pallet job would hide the shift."""
-    out = tmp_path / "out"
-    assert main(["plan", str(shift_copy), "--out", str(out)]) == 2
-    assert "production: a production shift is read and checked" in capsys.readouterr().err
-    assert not out.exists() or not any(out.rglob("*"))

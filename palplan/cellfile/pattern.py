@@ -49,10 +49,14 @@ class BoxTask:
     column: int | None = None  # 0-based, a pattern's; None in the explicit form
     # everything it stands on at its slot, place_support first: an interlocking box bridges two
     place_supports: tuple[str, ...] = ()
+    station: int = 0  # 0-based: the pallet station it is placed on (a production shift's; else 0)
+    named_station: bool = False  # whether its label names the station (a cell of two or more)
 
     @property
     def label(self) -> str:
         pallet = f"pallet {self.pallet + 1}, " if self.pallet else ""
+        if self.named_station:
+            pallet += f"station {self.station + 1}, "
         if self.row is None or self.column is None:
             return f"box {self.index + 1} ({pallet}stack {self.stack + 1}, layer {self.layer + 1})"
         return f"box {self.index + 1} ({pallet}layer {self.layer + 1}, row {self.row + 1}, column {self.column + 1})"
@@ -191,14 +195,24 @@ def slot_supports(pallet: PalletSpec, box_size: np.ndarray) -> list[tuple[int, .
     return supports
 
 
+def station_obstacles(cell: Cell) -> tuple[str, ...]:
+    """The pallet stations' obstacles, filled in turn: a production shift's, else the one pallet."""
+    if cell.production is not None and cell.production.stations:
+        return tuple(station.obstacle for station in cell.production.stations)
+    return (cell.pallet.obstacle,)
+
+
 def box_tasks(cell: Cell, pallets: int = 1) -> list[BoxTask]:
-    """The pallet's slots in fill order (cell.pallet.slots), pallet after pallet."""
-    pallet = cell.obstacle(cell.pallet.obstacle)
+    """The pallet's slots in fill order (cell.pallet.slots), pallet after pallet; pallet p stands
+    on station p modulo the stations (station_obstacles), each slot where it is on that pallet."""
+    stations = [cell.obstacle(name) for name in station_obstacles(cell)]
     height = float(cell.box.size[2])
     pick_pose = pose_from_xyz_yaw(cell.pick.center, cell.pick.yaw)
     supports = slot_supports(cell.pallet, cell.box.size)
     tasks: list[BoxTask] = []
     for number in range(pallets):
+        station = number % len(stations)
+        pallet = stations[station]
         first = len(tasks)
         for slot_index, slot in enumerate(cell.pallet.slots):
             centre = np.array([pallet.center[0] + slot.xy[0], pallet.center[1] + slot.xy[1],
@@ -207,5 +221,6 @@ def box_tasks(cell: Cell, pallets: int = 1) -> list[BoxTask]:
             tasks.append(BoxTask(index=len(tasks), pallet=number, slot=slot_index, stack=slot.stack, layer=slot.layer,
                                  row=slot.row, column=slot.column, pick_pose=pick_pose,
                                  place_pose=pose_from_xyz_yaw(centre, slot.yaw), pick_support=cell.pick.support,
-                                 place_support=below[0], place_supports=below))
+                                 place_support=below[0], place_supports=below, station=station,
+                                 named_station=len(stations) > 1))
     return tasks

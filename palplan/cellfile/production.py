@@ -28,6 +28,9 @@ from palplan.work_limits import MAX_BOXES, MAX_CELL_EXTENT_M, MAX_PALLETS, MAX_Q
 _TABLE = "production"
 _SIZE_TOLERANCE_M = 1e-9  # two sizes this near are the same
 _OVERLAP_TOLERANCE_M = 1e-9  # volumes reaching no deeper into each other than this only touch
+# the ready pose's tool this far above its pose at the grasp, unless the file says: above the
+# spec's approach line, clear of a box arriving under it and a short move from the line's top
+DEFAULT_READY_ABOVE_PICK_M = 0.15
 
 
 def read_production(reader: TomlReader, obstacles: tuple[Obstacle, ...], box: BoxSpec, pick: PickSpec,
@@ -54,13 +57,15 @@ def read_production(reader: TomlReader, obstacles: tuple[Obstacle, ...], box: Bo
                           f"{keep_out:g} m does not hold a full pallet's load ({layers} layers of "
                           f"{box.size[2]:g} m: {load_height:g} m above the pallet)")
     sheets = _sheets(reader, layers, longest_s, motion)
+    ready = _ready_height(reader, motion)
     stations = _stations(reader, obstacles, pallet, keep_out)
     centers = queue_centers_m(pick.center, pick.yaw, box.size, gap, upstream, queue_max)
     _check_queue(reader, obstacles, box, pick, centers, stations)
     return ProductionScenario(arrivals=arrivals, queue_max=queue_max, queue_gap_m=gap,
                               queue_upstream_yaw_rad=upstream, queue_centers_m=centers,
                               shift_pallets=shift_pallets, shift_s=shift_s, swap_s=swap,
-                              swap_keep_out_height_m=keep_out, sheet_s=sheets, stations=stations)
+                              swap_keep_out_height_m=keep_out, sheet_s=sheets, stations=stations,
+                              ready_above_pick_m=ready)
 
 
 def _either(reader: TomlReader, first: str, second: str, what: str) -> bool:
@@ -154,6 +159,20 @@ def _rate(reader: TomlReader) -> RateArrivals:
         raise reader.fail(f"{_TABLE}.jitter_s", f"{jitter:g} s is not under the gap between arrivals "
                           f"(60 / rate_per_min = {gap:g} s): a box could arrive before the one ahead of it")
     return RateArrivals(rate_per_min=rate, jitter_s=jitter, seed=reader.integer(f"{_TABLE}.seed"))
+
+
+def _ready_height(reader: TomlReader, motion: MotionRules) -> float:
+    """How far above its grasp pose the tool waits at the ready pose: above the approach line's
+    top, so that the ready pose is a rest of its own."""
+    field = f"{_TABLE}.ready_above_pick_m"
+    if not reader.has(field):
+        return DEFAULT_READY_ABOVE_PICK_M if DEFAULT_READY_ABOVE_PICK_M > motion.approach_length else \
+            2.0 * motion.approach_length
+    height = reader.number(field, positive=True, max_value=MAX_CELL_EXTENT_M)
+    if height <= motion.approach_length:
+        raise reader.fail(field, f"{height:g} m is not above the approach line's top (motion.approach_length_m = "
+                                 f"{motion.approach_length:g} m): the ready pose is a rest above it")
+    return height
 
 
 def _sheets(reader: TomlReader, layers: int, longest_s: float, motion: MotionRules) -> tuple[float, ...]:

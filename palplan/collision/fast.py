@@ -17,12 +17,23 @@ import pinocchio as pin
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.shapes import Primitive, link_primitives
-from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
+from palplan.collision.world import (
+    CONVEYOR_BOX,
+    HELD_BOX,
+    Scene,
+    box_in_tool_frame,
+    keep_outs,
+    queued_boxes,
+)
 from palplan.robot.model import RobotModel
 
-_SLOT = "slot_{}"  # a placed box, by its slot on the pallet (every pallet fills the same slots)
+_SLOT = "slot_{}_{}"  # a placed box, by its station and slot (every pallet on a station fills the same slots)
 COARSE_STEPS = 2  # a state free with this many check steps more margin proves as many neighbours each side
 _SCREEN = 32  # states_free first checks every this many states: most candidate transits that collide stop there
+
+
+def _slot_name(task: BoxTask) -> str:
+    return _SLOT.format(task.station, task.slot)
 
 
 def _coal_shape(kind: str, size: np.ndarray) -> coal.CollisionGeometry:
@@ -83,12 +94,18 @@ class FastWorld:
             centre = np.eye(4)
             centre[:3, 3] = obstacle.center
             add(obstacle.name, 0, 0, fixed_pose(centre), _coal_shape(obstacle.shape, obstacle.size))
-        first_pallet = [t for t in tasks if t.pallet == 0]
-        for task in first_pallet:
-            add(_SLOT.format(task.slot), 0, 0, fixed_pose(task.place_pose), _coal_shape("box", cell.box.size))
+        first_pallets = [t for t in tasks if t.pallet == t.station]  # each station's first pallet
+        for task in first_pallets:
+            add(_slot_name(task), 0, 0, fixed_pose(task.place_pose), _coal_shape("box", cell.box.size))
         if tasks:
             add(CONVEYOR_BOX, 0, 0, fixed_pose(tasks[0].pick_pose), _coal_shape("box", cell.box.size))
-        environment = {o.name for o in cell.obstacles} | {_SLOT.format(t.slot) for t in first_pallet} | {CONVEYOR_BOX}
+        # a production shift's: boxes waiting behind the pick, each station's keep-out
+        self.queued = [o.name for o in queued_boxes(cell)]
+        self.keep_outs = [o.name for o in keep_outs(cell)]
+        for shift_obstacle in queued_boxes(cell) + keep_outs(cell):
+            add(shift_obstacle.name, 0, 0, fixed_pose(shift_obstacle.pose), _coal_shape("box", shift_obstacle.size))
+        environment = ({o.name for o in cell.obstacles} | {_slot_name(t) for t in first_pallets} | {CONVEYOR_BOX}
+                       | set(self.queued) | set(self.keep_outs))
         allowed = cell.robot.allowed_self_pairs
         self.pairs: list[_Pair] = []
         bodies = sorted(moving | fixed)
@@ -121,11 +138,13 @@ class FastChecker:
         self.scene = scene
         self.data = world.robot.model.createData()
         self.geometry_data = pin.GeometryData(world.geometry)
-        slots = {_SLOT.format(world.tasks[i].slot): placed_box_name(i) for i in scene.placed}
+        slots = {_slot_name(world.tasks[i]): placed_box_name(i) for i in scene.placed}
         self.slots = slots
+        closed = set(scene.closed)
+        absent = set(world.queued[scene.queued:]) | {n for k, n in enumerate(world.keep_outs) if k not in closed}
         for k, pair in enumerate(world.pairs):
             self.geometry_data.collisionRequests[k].security_margin = world.margin + extra_margin
-            if self._active(pair, scene, slots):
+            if pair.other not in absent and self._active(pair, scene, slots):
                 self.geometry_data.activateCollisionPair(k)
             else:
                 self.geometry_data.deactivateCollisionPair(k)

@@ -16,11 +16,13 @@ import pinocchio as pin
 from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell, Obstacle
 from palplan.collision.shapes import Primitive, link_primitives
-from palplan.geometry import make_pose, rot_x
+from palplan.geometry import make_pose, pose_from_xyz_yaw, rot_x
 from palplan.robot.model import RobotModel
 
 HELD_BOX = "held_box"
 CONVEYOR_BOX = "conveyor_box"
+QUEUED_BOX = "queued_box_{}"  # a box waiting on the belt, by its place behind the pick (1, 2, ...)
+KEEP_OUT = "keep_out_{}"  # a station's volume closed to the robot, by the station's obstacle
 
 
 @dataclass(frozen=True)
@@ -29,13 +31,55 @@ class Scene:
 
     placed: indices of boxes already on the pallet; waiting: the box on the conveyor (or None);
     held: the box in the gripper (or None); touching: (robot body, obstacle) pairs allowed to
-    touch, e.g. the held box and its support along a vertical approach.
+    touch, e.g. the held box and its support along a vertical approach. In a production shift:
+    queued, how many of the belt's places behind the pick hold a waiting box (the first ones);
+    closed, the stations (0-based) whose keep-out volumes are closed to the robot.
     """
 
     placed: tuple[int, ...] = ()
     waiting: int | None = None
     held: int | None = None
     touching: frozenset[tuple[str, str]] = field(default_factory=frozenset)
+    queued: int = 0
+    closed: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class ShiftObstacle:
+    """A box the robot avoids in some scenes of a production shift: a waiting box on the belt, or
+    a station's keep-out volume."""
+
+    name: str
+    pose: np.ndarray  # 4x4, the box's centre
+    size: np.ndarray  # (3,) m, full side lengths
+
+
+def queued_boxes(cell: Cell) -> list[ShiftObstacle]:
+    """The belt's places behind the pick, first to last (none without a production shift)."""
+    if cell.production is None:
+        return []
+    return [ShiftObstacle(QUEUED_BOX.format(k), pose_from_xyz_yaw(centre, cell.pick.yaw), cell.box.size.copy())
+            for k, centre in enumerate(cell.production.queue_centers_m[1:], start=1)]
+
+
+def keep_outs(cell: Cell) -> list[ShiftObstacle]:
+    """Each station's keep-out volume, in station order (none without a production shift)."""
+    if cell.production is None:
+        return []
+    found = []
+    for station in cell.production.stations:
+        pose = np.eye(4)
+        pose[:3, 3] = (station.keep_out_min_m + station.keep_out_max_m) / 2.0
+        found.append(ShiftObstacle(KEEP_OUT.format(station.obstacle), pose,
+                                   station.keep_out_max_m - station.keep_out_min_m))
+    return found
+
+
+def scene_shift_obstacles(cell: Cell, scene: Scene) -> list[ShiftObstacle]:
+    """The production shift's obstacles present in `scene`: its queued boxes and closed stations."""
+    closed = set(scene.closed)
+    return (queued_boxes(cell)[:scene.queued]
+            + [o for k, o in enumerate(keep_outs(cell)) if k in closed])
 
 
 def fcl_geometry(kind: str, size: np.ndarray, inflate: float) -> fcl.CollisionGeometry:
@@ -62,7 +106,7 @@ def resting_box_conflicts(cell: Cell, tasks: list[BoxTask]) -> list[tuple[str, s
                  for o in cell.obstacles]
     resting = [("pick.center_m", "the box at the pick", tasks[0].pick_pose, tasks[0].pick_support)] if tasks else []
     resting += [(cell.pallet.slots[t.slot].field, f"the slot of {t.label}", t.place_pose, t.place_support)
-                for t in tasks if t.pallet == 0]
+                for t in tasks if t.pallet == t.station]  # each station's first pallet
     for field_name, what, pose, support in resting:
         placed = fcl.CollisionObject(box, _transform(pose))
         for name, obstacle in obstacles:
@@ -152,7 +196,15 @@ class CollisionWorld:
             objects[name] = self._box_object(name, tasks[index].place_pose)
         if scene.waiting is not None:
             objects[CONVEYOR_BOX] = self._box_object(CONVEYOR_BOX, tasks[scene.waiting].pick_pose)
+        for shift_obstacle in scene_shift_obstacles(self.cell, scene):
+            objects[shift_obstacle.name] = self._shift_object(shift_obstacle)
         return objects
+
+    def _shift_object(self, obstacle: ShiftObstacle) -> fcl.CollisionObject:
+        if obstacle.name not in self._box_objects:
+            self._box_objects[obstacle.name] = fcl.CollisionObject(fcl_geometry("box", obstacle.size, 0.0),
+                                                                   _transform(obstacle.pose))
+        return self._box_objects[obstacle.name]
 
     def moving_bodies(self, scene: Scene) -> list[str]:
         names = [n for n in self.bodies if n not in self.fixed_links and n != HELD_BOX]

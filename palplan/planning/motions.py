@@ -37,7 +37,6 @@ def tool_targets(cell: Cell, box_pose: np.ndarray) -> list[np.ndarray]:
 def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask]) -> list[RestState]:
     """home, grasp 1, release 1, ..., home: IK for each, chosen by continuity from the one before.
     The same slot reached from the same configuration (on the next pallet) is solved once."""
-    weights = 1.0 / robot.velocity_limit  # joint distance in seconds at full speed
     home = RestState("home", None, cell.robot.home.copy(), tool_pose(robot, cell.robot.home))
     states = [home]
     problems: list[str] = []
@@ -47,17 +46,12 @@ def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: l
     runs: dict[bytes, IKResult] = {}  # the IK's runs, by target, seed and limits
     for task in tasks:
         for kind, box_pose in (("grasp", task.pick_pose), ("release", task.place_pose)):
-            key = (kind, task.slot, previous.tobytes())
+            key = (kind, task.station, task.slot, previous.tobytes())
             if key not in solved:
-                targets = tool_targets(cell, box_pose)
-                level = (settled(robot, subspace, s.q, targets, cell.ik.position_tolerance,
-                                 cell.ik.orientation_tolerance)
-                         for s in solve_ik(robot, targets, previous, cell.ik, weights, known=runs))
-                q_level = next((q for q in level if q is not None), None)  # the best that settles
-                solved[key] = None if q_level is None else _snap(q_level, known.setdefault((kind, task.slot), []))
+                q_level = level_rest(cell, robot, subspace, box_pose, previous, runs)
+                solved[key] = None if q_level is None else _snap(q_level, known.setdefault(key[:3], []))
                 if q_level is None:
-                    problems.append(f"{task.label} {kind} at {np.round(box_pose[:3, 3], 4).tolist()}: "
-                                    + diagnose_unreachable(cell, robot, targets, previous, weights))
+                    problems.append(unreachable_rest(cell, robot, task.label, kind, box_pose, previous))
             q = solved[key]
             if q is None:
                 continue
@@ -65,12 +59,30 @@ def rest_states(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: l
             previous = q
     if problems:
         # the slots whose rest pose is reachable but whose vertical line is not are named too
-        raise UnreachableError(cell.path, problems + _line_problems(cell, robot, subspace, tasks, states[1:]))
+        raise UnreachableError(cell.path, problems + line_problems(cell, robot, subspace, tasks, states[1:]))
     states.append(home)
     return states
 
 
-def _line_problems(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
+def level_rest(cell: Cell, robot: RobotModel, subspace: LevelSubspace, box_pose: np.ndarray,
+               previous: np.ndarray, runs: dict[bytes, IKResult]) -> np.ndarray | None:
+    """The configuration gripping a box at `box_pose`, in the level-tool sub-space, nearest to
+    `previous` in time at full speed (the best IK solution that settles there); None if none."""
+    targets = tool_targets(cell, box_pose)
+    weights = 1.0 / robot.velocity_limit
+    level = (settled(robot, subspace, s.q, targets, cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+             for s in solve_ik(robot, targets, previous, cell.ik, weights, known=runs))
+    return next((q for q in level if q is not None), None)
+
+
+def unreachable_rest(cell: Cell, robot: RobotModel, label: str, kind: str, box_pose: np.ndarray,
+                     previous: np.ndarray) -> str:
+    """Why no configuration grips a box at `box_pose` (level_rest found none), naming it."""
+    return (f"{label} {kind} at {np.round(box_pose[:3, 3], 4).tolist()}: "
+            + diagnose_unreachable(cell, robot, tool_targets(cell, box_pose), previous, 1.0 / robot.velocity_limit))
+
+
+def line_problems(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
                    states: list[RestState]) -> list[str]:
     """What stops the vertical line at each of these rest states, where one does."""
     problems: list[str] = []
@@ -133,17 +145,18 @@ Lines = dict[bytes, tuple[VerticalLine, dict[float, VerticalLine | None]]]  # by
 
 
 def rest_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
-               states: list[RestState]) -> Lines:
+               states: list[RestState], plans: list[MotionPlan] | None = None) -> Lines:
     """The vertical line at every rest state a motion leaves or reaches (home has none), and the
     line continued up by each of timing.line_extensions_m; once per rest state (one motion's
-    approach is the next one's retreat), shared with the other core."""
+    approach is the next one's retreat), shared with the other core. plans: the motions (the
+    job's between consecutive states, unless given)."""
     # each rest state's lines, labelled by the first motion that uses them: the same error as
     # when solved motion by motion (a line failing first in motion order is raised first)
     first_use: dict[bytes, tuple[RestState, str, str]] = {}
-    for p in _motion_plans(tasks, states):
+    for p in job_motion_plans(tasks, states) if plans is None else plans:
         if p.reuses is None:
             for state, name in ((p.start, "retreat"), (p.end, "approach")):
-                if state.kind != "home":
+                if has_line(state):
                     first_use.setdefault(_line_key(state), (state, f"{p.label} {name}", p.label))
 
     def lines_of(use: tuple[RestState, str, str]) -> tuple[VerticalLine, dict[float, VerticalLine | None]] | list[str]:
@@ -271,12 +284,18 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     """One path per pair of consecutive rest states: exact vertical lines at both ends (rest_lines,
     solved here if not given), a planned transit (a polyline of vias) between their tops. The
     transits are shared with the other core; every result depends only on its own inputs."""
-    plans = _motion_plans(tasks, states)
-    unique = [p for p in plans if p.reuses is None]
+    plans = job_motion_plans(tasks, states)
     if lines is None:
         lines = rest_lines(cell, robot, subspace, tasks, states)
+    return planned_motions(cell, robot, subspace, plans, world, max_step, lines)
 
-    def planned(p: _MotionPlan) -> MotionPath:
+
+def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plans: list[MotionPlan],
+                    world: FastWorld, max_step: float, lines: Lines) -> list[MotionPath]:
+    """The path of every motion planned (a motion that reuses an earlier one takes its path)."""
+    unique = [p for p in plans if p.reuses is None]
+
+    def planned(p: MotionPlan) -> MotionPath:
         return _plan_motion(cell, robot, subspace, world, p, max_step, lines)
 
     paths = dict(zip((p.index for p in unique), SharedWork(planned, unique).results()))
@@ -292,7 +311,7 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
 
 
 @dataclass(frozen=True)
-class _MotionPlan:
+class MotionPlan:
     """A motion before its path: its rest states, what it holds, its scenes, and the earlier
     motion it repeats, if any."""
 
@@ -305,9 +324,9 @@ class _MotionPlan:
     reuses: int | None
 
 
-def _motion_plans(tasks: list[BoxTask], states: list[RestState]) -> list[_MotionPlan]:
+def job_motion_plans(tasks: list[BoxTask], states: list[RestState]) -> list[MotionPlan]:
     placed: list[int] = []
-    plans: list[_MotionPlan] = []
+    plans: list[MotionPlan] = []
     seen: dict[tuple, int] = {}
     for index, (start, end) in enumerate(zip(states[:-1], states[1:])):
         held = start.box if start.kind == "grasp" else None
@@ -317,15 +336,15 @@ def _motion_plans(tasks: list[BoxTask], states: list[RestState]) -> list[_Motion
         label = f"motion {index + 1} ({_describe(start)} -> {_describe(end)})"
         base = Scene(placed=tuple(placed), waiting=waiting, held=held)
         scenes = {"transit": base}
-        if start.kind != "home":
-            scenes["retreat"] = Scene(base.placed, base.waiting, held, _touching(start, tasks, held))
-        if end.kind != "home":
-            scenes["approach"] = Scene(base.placed, base.waiting, held, _touching(end, tasks, held))
+        if has_line(start):
+            scenes["retreat"] = Scene(base.placed, base.waiting, held, touching(start, tasks, held))
+        if has_line(end):
+            scenes["approach"] = Scene(base.placed, base.waiting, held, touching(end, tasks, held))
         # the same slots, configurations and scene as a motion before (on an earlier pallet): the
         # same path
         key = (start.kind, _slot(start, tasks), start.q.tobytes(), end.kind, _slot(end, tasks), end.q.tobytes(),
                tuple(tasks[b].slot for b in placed), held is not None, waiting is not None)
-        plans.append(_MotionPlan(index, label, start, end, held, scenes, seen.get(key)))
+        plans.append(MotionPlan(index, label, start, end, held, scenes, seen.get(key)))
         seen.setdefault(key, index)
         if end.kind == "release":
             placed.append(end.box)
@@ -356,14 +375,14 @@ def _longer_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state:
     return found
 
 
-def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: _MotionPlan,
+def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: MotionPlan,
                  max_step: float, lines: Lines) -> MotionPath:
     """The vertical lines at both ends (solved before) and a planned transit between their tops."""
     start, end = plan.start, plan.end
-    retreat = lines[_line_key(start)][0] if start.kind != "home" else None
-    approach = lines[_line_key(end)][0] if end.kind != "home" else None
+    retreat = lines[_line_key(start)][0] if has_line(start) else None
+    approach = lines[_line_key(end)][0] if has_line(end) else None
     longer_lines = {name: lines[_line_key(state)][1] for name, state in (("retreat", start), ("approach", end))
-                    if state.kind != "home"}
+                    if has_line(state)}
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(plan.scenes["transit"])
@@ -384,7 +403,7 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
     way over a conveyor's edge or a stack. Heights out of reach are left out. Lazy: each lift's IK
     is solved only when the ones before it were not free. ends: each end's rest state, line top
     and line (None at home)."""
-    lines = [(state, top, line.length) for state, top, line in ends if state.kind != "home" and line is not None]
+    lines = [(state, top, line.length) for state, top, line in ends if has_line(state) and line is not None]
     highest = max(state.tool_pose[2, 3] + length for state, _, length in lines) if lines else 0.0
     for lift in (0.0, *cell.planner.lift_heights):
         vias = []
@@ -402,6 +421,12 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
             yield np.array(vias)
 
 
+def has_line(state: RestState) -> bool:
+    """Whether a motion leaves or reaches this rest state by a vertical line: a grasp or a
+    release (home and a shift's ready pose have none)."""
+    return state.kind in ("grasp", "release")
+
+
 def _slot(state: RestState, tasks: list[BoxTask]) -> int | None:
     return None if state.box is None else tasks[state.box].slot
 
@@ -410,7 +435,7 @@ def _describe(state: RestState) -> str:
     return "home" if state.box is None else f"{state.kind} box {state.box + 1}"
 
 
-def _touching(state: RestState, tasks: list[BoxTask], held: int | None) -> frozenset[tuple[str, str]]:
+def touching(state: RestState, tasks: list[BoxTask], held: int | None) -> frozenset[tuple[str, str]]:
     """Contacts allowed on a vertical line: gripper on the box it takes or leaves, and the held
     box on what it stands on."""
     task = tasks[state.box]

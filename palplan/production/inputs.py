@@ -44,12 +44,16 @@ class SlotMotions:
 @dataclass(frozen=True)
 class CycleTimes:
     """The cycle's motions and rests (s). The robot starts and ends the shift at the ready pose
-    (above the pick is quickest), and waits only there, holding no box."""
+    (above the pick is quickest), or at home by way of it, and waits only there, holding no box."""
 
     ready_to_grasp_s: float  # the ready pose -> the grasp at the pick
     dwell_s: float  # at rest at every grasp and every release
     slots: tuple[tuple[SlotMotions, ...], ...]  # [station][slot]: every station's every slot, fill order
     sample_period_s: float = 0.0  # > 0: every wait ends on this clock (the trajectory's); 0: on none
+    # > 0: the shift starts at home, the robot reaching the ready pose after this long, and ends
+    # back at home after ready_to_home_s (a trajectory's); 0: it starts and ends at the ready pose
+    home_to_ready_s: float = 0.0
+    ready_to_home_s: float = 0.0
 
 
 def check_inputs(rules: ShiftRules, cycle: CycleTimes) -> None:
@@ -70,6 +74,7 @@ def check_inputs(rules: ShiftRules, cycle: CycleTimes) -> None:
     if any(b <= a for a, b in zip(rules.arrivals_s, rules.arrivals_s[1:])) or any(t < 0 for t in rules.arrivals_s):
         problems.append("arrivals_s must be times >= 0, increasing")
     times = [rules.swap_s, *rules.sheet_s, cycle.ready_to_grasp_s, cycle.dwell_s, cycle.sample_period_s,
+             cycle.home_to_ready_s, cycle.ready_to_home_s,
              *(v for row in cycle.slots for m in row for v in (m.carry_s, m.release_to_grasp_s, m.release_to_ready_s))]
     if not all(math.isfinite(t) and t >= 0.0 for t in times):
         problems.append("every duration must be finite and >= 0")

@@ -64,3 +64,4 @@ class ProductionScenario:
     swap_keep_out_height_m: float  # the keep-out's top above a station's top face, during a swap
     sheet_s: tuple[float, ...]  # per layer (0-based, fill order): the slip sheet's wait once it is done
     stations: tuple[Station, ...]  # pallets are filled on them in turn: 1, 2, ..., 1, 2, ...
+    ready_above_pick_m: float  # the ready pose: the tool this far above its pose at the grasp

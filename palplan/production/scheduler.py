@@ -15,6 +15,9 @@ at the ready pose), never on what will come:
   goes on at the next one meanwhile, with one it waits the swap out;
 - the belt holds `queue_max` boxes: a box due while it is full joins when a box is taken.
 
+A trajectory's shift starts at home and ends there: the first span is the move to the ready
+pose, the last the move back (CycleTimes.home_to_ready_s, ready_to_home_s).
+
 The shift ends with the robot back at the ready pose after the last box of its last pallet, or,
 for a shift of a duration, at shift_s or once the robot is back at the ready pose after the box
 it was working on, whichever is later: it starts no fetch after shift_s (a box it set out for
@@ -32,9 +35,11 @@ from palplan.production.timeline import (
     DWELL,
     EXCHANGE,
     GRASP,
+    HOME_TO_READY,
     MOVE,
     NO_BOX,
     READY_TO_GRASP,
+    READY_TO_HOME,
     RELEASE,
     RELEASE_TO_GRASP,
     RELEASE_TO_READY,
@@ -163,6 +168,8 @@ class _Run:
         return box >= self.boxes_in_shift or self.t >= self.last_take_s
 
     def work(self) -> None:
+        if self.cycle.home_to_ready_s > 0.0:
+            self.span(MOVE, HOME_TO_READY, self.cycle.home_to_ready_s)
         box = 0
         while True:
             if box and self.leave(box - 1):
@@ -180,6 +187,8 @@ class _Run:
             box += 1
         if self.t < self.last_take_s < math.inf:
             self.wait_for(box, self.on_clock(self.last_take_s))
+        if self.cycle.ready_to_home_s > 0.0:
+            self.span(MOVE, READY_TO_HOME, self.cycle.ready_to_home_s)
 
     def timeline(self) -> Timeline:
         span_s = self.t

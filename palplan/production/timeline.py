@@ -8,6 +8,8 @@ from dataclasses import dataclass
 MOVE, DWELL, WAIT = "move", "dwell", "wait"
 # the motions, each one of the cycle's table (inputs.CycleTimes)
 READY_TO_GRASP, CARRY, RELEASE_TO_GRASP, RELEASE_TO_READY = "ready->grasp", "carry", "release->grasp", "release->ready"
+# the trajectory's first and last motions, from home to the ready pose and back
+HOME_TO_READY, READY_TO_HOME = "home->ready", "ready->home"
 GRASP, RELEASE = "grasp", "release"
 # why the robot waits
 NO_BOX, EXCHANGE, SHEET = "no box", "station being exchanged", "slip sheet"

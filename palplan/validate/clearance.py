@@ -41,6 +41,8 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     unique: list[tuple[Scene, int, int]] = []
     for seg in traj.segments:
         k0, k1 = _sample_range(traj, seg)
+        if np.all(traj.positions[k0:k1 + 1] == traj.positions[k0]):
+            k1 = k0  # at rest (a dwell, a wait): one state is the whole segment
         # the same samples among the same geometry (the next pallet's boxes stand where this
         # pallet's did) have the same distances: measured once
         key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
@@ -93,13 +95,18 @@ def touch_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
     motion.touch_overlap_max_m."""
     exact = CollisionWorld(cell, robot, 0.0)
     deepest, where = math.inf, "-"
+    seen: set[tuple] = set()
     for seg in traj.segments:
         if not seg.scene.touching:
             continue
+        k0, k1 = _sample_range(traj, seg)
+        key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
+        if key in seen:
+            continue  # the same samples touching the same geometry: measured once
+        seen.add(key)
         obstacles = exact.obstacles(seg.scene, tasks)
         pairs = [(body, obstacle) for body, obstacle in sorted(seg.scene.touching) if obstacle in obstacles]
         bodies = sorted({body for body, _ in pairs})
-        k0, k1 = _sample_range(traj, seg)
         for k in range(k0, k1 + 1):
             exact.place(traj.positions[k], bodies, with_self=False)
             for body, obstacle in pairs:
@@ -200,8 +207,10 @@ def _segment_clearance(worlds: _ClearanceWorlds, scene: Scene, tasks: list[BoxTa
 
 
 def _geometry_key(scene: Scene, tasks: list[BoxTask]) -> tuple:
-    """The scene as geometry: placed boxes by slot, allowed touches with placed boxes by slot."""
-    slot_of = {placed_box_name(i): f"slot {tasks[i].slot}" for i in scene.placed if 0 <= i < len(tasks)}
+    """The scene as geometry: placed boxes by station and slot, allowed touches with placed boxes
+    by station and slot, the belt's queued boxes and the closed stations."""
+    slot_of = {placed_box_name(i): f"slot {tasks[i].station}.{tasks[i].slot}" for i in scene.placed
+               if 0 <= i < len(tasks)}
     touching = frozenset((a, slot_of.get(b, b)) for a, b in scene.touching)
-    return (tuple(sorted(tasks[i].slot for i in scene.placed if 0 <= i < len(tasks))),
-            scene.waiting is None, scene.held is None, touching)
+    return (tuple(sorted((tasks[i].station, tasks[i].slot) for i in scene.placed if 0 <= i < len(tasks))),
+            scene.waiting is None, scene.held is None, touching, scene.queued, scene.closed)

@@ -162,11 +162,24 @@ def _run_scenes(cell: Cell, tasks: list[BoxTask], tips: np.ndarray, at_pick: np.
         slot_touches = frozenset({("gripper", placed_box_name(last))}) if last is not None else frozenset()
     code = pick.astype(np.int8) + 2 * slot.astype(np.int8)
     changes = np.concatenate([[0], np.flatnonzero(np.diff(code)) + 1])
+    queued, closed = shift_scene(cell, tasks, state)
     out = []
     for k in changes.tolist():
         touching = (pick_touches if code[k] & 1 else frozenset()) | (slot_touches if code[k] & 2 else frozenset())
-        out.append((start + k, Scene(state.placed, state.waiting, state.held, touching)))
+        out.append((start + k, Scene(state.placed, state.waiting, state.held, touching, queued, closed)))
     return out
+
+
+def shift_scene(cell: Cell, tasks: list[BoxTask], state: BoxState) -> tuple[int, tuple[int, ...]]:
+    """In a production shift, what the belt and the stations hold besides: every place behind
+    the pick taken by a waiting box, and every station closed but the one the robot works at
+    (the held box's, else the last placed box's; none before the first)."""
+    if cell.production is None:
+        return 0, ()
+    working = (tasks[state.held].station if state.held is not None
+               else tasks[state.placed[-1]].station if state.placed else None)
+    return (cell.production.queue_max - 1,
+            tuple(k for k in range(len(cell.production.stations)) if k != working))
 
 
 def _segment(scene: Scene, first: int, last: int, times: np.ndarray, box: np.ndarray, index: int) -> Segment:
