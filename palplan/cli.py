@@ -92,6 +92,7 @@ def _plan(args: argparse.Namespace) -> int:
     from palplan.cellfile.load import load_cell
     from palplan.export.atomic import folder_output, plan_folder
     from palplan.export.bundle import PLAN_FILES, planned_files
+    from palplan.production.report import report_lines
     from palplan.progress import reporter
 
     began = time.perf_counter()
@@ -113,6 +114,9 @@ def _plan(args: argparse.Namespace) -> int:
     print(f"  total duration   {summary['duration_s']:.3f} s ({len(traj.times)} samples every "
           f"{result.cell.motion.sample_period * 1000:.0f} ms)")
     print(f"  time per box     {summary['time_per_box_s']:.3f} s (last release at {summary['last_release_s']:.3f} s)")
+    if result.shift is not None:
+        for line in report_lines(result.shift.report):
+            print(f"  {line}")
     if result.cell.optimiser.enabled:
         unique = [law for law, m in zip(result.laws, result.motions) if m.reuses is None]
         print(f"  optimised        {sum(law.optimised for law in unique)} of {len(unique)} unique motions "

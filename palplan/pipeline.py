@@ -49,10 +49,12 @@ class PlanResult:
 
 
 def job_summary(trajectory: Trajectory, tasks: list[BoxTask]) -> dict:
-    """Boxes placed, pallets, duration, time per box, last release."""
+    """Boxes placed, pallets (a shift's: those completed), duration, time per box, last release."""
     releases = [e.time for e in trajectory.events if e.kind == "release"]
     boxes = len(releases)
     pallets = max(t.pallet for t in tasks) + 1 if tasks else 0
+    if trajectory.timeline is not None:
+        pallets = trajectory.timeline.pallets_completed
     return {"boxes_placed": boxes, "pallets": pallets, "duration_s": round(trajectory.duration, 6),
             "time_per_box_s": round(trajectory.duration / boxes, 6) if boxes else None,
             "last_release_s": round(releases[-1], 6) if releases else None}

@@ -4,7 +4,7 @@ palplan/pipeline.py runs these for a cell with a [production] table."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -129,10 +129,10 @@ def shift_trajectory(cell: Cell, shift: ShiftMotions, laws: list[TimedMotion],
     tasks = shift_tasks(cell, int(np.max([b.index for b in timeline.boxes], initial=0)) + 1)
     trajectory = assemble_shift(timeline, shift.plans, shift.motions, laws, tasks, shift.slots,
                                 cell.motion.sample_period, dwell_samples(cell.motion.dwell, cell.motion.sample_period))
-    if trajectory.duration - timeline.span_s > cell.motion.sample_period * 0.5:
+    if abs(trajectory.duration - timeline.span_s) > cell.motion.sample_period / 2.0:
         raise PlanningError(f"{cell.path}: the shift's trajectory lasts {trajectory.duration:.3f} s, its timeline "
                             f"{timeline.span_s:.3f} s")
-    return trajectory, tasks
+    return replace(trajectory, timeline=timeline), tasks
 
 
 def shift_tasks(cell: Cell, boxes: int) -> list[BoxTask]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from palplan.collision.world import Scene
+from palplan.production.timeline import Timeline
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,7 @@ class Trajectory:
     box: np.ndarray  # (N,) int, held box index or -1
     events: tuple[Event, ...]
     segments: tuple[Segment, ...]
+    timeline: Timeline | None = None  # a production shift's, when the trajectory is one (times as here)
 
     @property
     def duration(self) -> float:

@@ -21,12 +21,14 @@ from palplan.export.mcap_file import mcap_bytes
 from palplan.parallel import SharedWork
 from palplan.pipeline import PlanResult, job_summary, plan
 from palplan.plot import PLOT_NAMES, draw_plot
+from palplan.production.plot import production_png
 from palplan.replay.page import replay_html
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 
 TRAJECTORY_FILES = ("trajectory.mcap", "trajectory.json", "trajectory.csv", "replay.html")  # the largest first
-PLAN_FILES = frozenset(TRAJECTORY_FILES + PLOT_NAMES)  # every file of a plan's folder
+SHIFT_PLOT = "production.png"  # a production shift's queue and robot states
+PLAN_FILES = frozenset(TRAJECTORY_FILES + PLOT_NAMES + (SHIFT_PLOT,))  # every file of a plan's folder
 
 
 def plot_segments(traj: Trajectory) -> list[tuple]:
@@ -72,6 +74,8 @@ class _Job:
             return mcap_bytes(self.exported, self.cell, self.robot, self.tasks, self.summary)
         if name == "replay.html":
             return replay_html(self.exported, self.cell, self.robot, self.tasks, self.segments)
+        if name == SHIFT_PLOT:
+            return production_png(self.traj.timeline)
         return draw_plot(name, self.exported, self.robot, self.cell, self.segments)
 
 
@@ -81,7 +85,7 @@ class BackgroundFiles:
 
     def __init__(self, cell: Cell, robot: RobotModel, tasks: list[BoxTask], traj: Trajectory, version: str) -> None:
         job = _Job(traj, cell, robot, tasks, plot_segments(traj), job_summary(traj, tasks), version)
-        self._names = TRAJECTORY_FILES + PLOT_NAMES
+        self._names = TRAJECTORY_FILES + PLOT_NAMES + ((SHIFT_PLOT,) if traj.timeline is not None else ())
         # the plots last, begun once the checks are done: the export waits for the checks, not for them
         self._work = SharedWork(job.file, self._names, hold_from=len(TRAJECTORY_FILES))
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from palplan.cellfile.schema import Cell
 from palplan.export.csv_file import sample_texts
+from palplan.production.record import shift_record
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 
@@ -70,6 +71,7 @@ def trajectory_document(traj: Trajectory, cell: Cell, robot: RobotModel, version
                       "allowed_touches": sorted([list(p) for p in s.scene.touching])}
                      for s in traj.segments],
         "summary": summary,
+        **({"production": shift_record(traj.timeline)} if traj.timeline is not None else {}),
         "samples": {"t": traj.times.tolist(), "q": traj.positions.tolist(), "qd": traj.velocities.tolist(),
                     "qdd": traj.accelerations.tolist(), "box": traj.box.astype(int).tolist()},
     }

@@ -32,6 +32,8 @@ from foxglove.messages import (
     Pose,
     Quaternion,
     SceneEntity,
+    SceneEntityDeletion,
+    SceneEntityDeletionType,
     SceneUpdate,
     SpherePrimitive,
     Timestamp,
@@ -43,6 +45,7 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.shapes import Primitive, link_primitives
 from palplan.collision.world import box_in_tool_frame
 from palplan.geometry import quaternion_wxyz
+from palplan.production.record import shift_box_snapshots, shift_events
 from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
@@ -248,8 +251,12 @@ def tf_sample_indices(traj: Trajectory) -> list[int]:
 def box_snapshots(traj: Trajectory, cell: Cell, tasks: list[BoxTask]
                   ) -> list[tuple[float, list[tuple[int, str, str, np.ndarray]]]]:
     """Whenever a box changes: (time, [(box, where, frame, pose in that frame)]) for every box in view:
-    waiting on the conveyor, held (locked to the tool frame), or on the pallet."""
+    waiting on the conveyor, held (locked to the tool frame), or on the pallet. A shift's from its
+    timeline: boxes appear on the belt as they arrive, and leave a station with its pallet."""
     offset = box_in_tool_frame(cell)
+    if traj.timeline is not None and cell.production is not None:
+        return shift_box_snapshots(traj.timeline, cell.production.queue_centers_m, tasks[0].pick_pose,
+                                   [t.place_pose for t in tasks], cell.robot.tool_frame, offset, WORLD)
     out = []
     previous = None
     for k, state in enumerate(box_states(traj.box, tasks)):
@@ -278,10 +285,16 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
     event_at: dict[int, list] = {}
     for event in traj.events:
         event_at.setdefault(int(round(event.time / traj.period)), []).append(event)
-    wait_at = dict(rest_stretches(traj.positions, traj.period, WAIT_SPEED_RAD_S, WAIT_MINIMUM_S))
+    shift_at: dict[int, list[str]] = {}  # a shift's own events: arrivals, waits and their cause, swaps
+    for shift_event in shift_events(traj.timeline) if traj.timeline is not None else ():
+        if shift_event["kind"] not in ("grasp", "release"):
+            shift_at.setdefault(int(round(shift_event["t"] / traj.period)), []).append(shift_event["text"])
+    wait_at = ({} if traj.timeline is not None else
+               dict(rest_stretches(traj.positions, traj.period, WAIT_SPEED_RAD_S, WAIT_MINIMUM_S)))
     limit_step = int(round(LIMITS_PERIOD_S / traj.period))
-    samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(wait_at)
+    samples = sorted(set(tf_sample_indices(traj)) | set(snapshot_at) | set(wait_at) | set(shift_at)
                      | set(range(0, len(traj.times), limit_step)))
+    shown: set[str] = set()  # the boxes in view: one no longer in a snapshot is deleted
     # every /tf message at once: constants and one turn per joint (see _tf_links)
     links = _tf_links(robot)
     tf_row = {k: row for row, k in enumerate(samples)}
@@ -297,7 +310,14 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
         if k in snapshot_at:
             entities = [_entity(t, frame, f"box/{i + 1}", [_shape("box", cell.box.size, pose, BOX_COLOR)],
                                 frame != WORLD) for i, _, frame, pose in snapshot_at[k]]
-            boxes.log(SceneUpdate(entities=entities), log_time=log_time)
+            now = {f"box/{i + 1}" for i, *_ in snapshot_at[k]}
+            gone = [SceneEntityDeletion(timestamp=_stamp(t), type=SceneEntityDeletionType.MatchingId, id=name)
+                    for name in sorted(shown - now)]
+            shown = now
+            boxes.log(SceneUpdate(deletions=gone, entities=entities), log_time=log_time)
+        for text in shift_at.get(k, []):
+            events.log(Log(timestamp=_stamp(t), level=LogLevel.Info, name="palplan", message=text),
+                       log_time=log_time)
         for event in event_at.get(k, []):
             p = np.round(event.box_pose[:3, 3], 4) + 0.0  # + 0.0: no "-0.0000"
             events.log(Log(timestamp=_stamp(t), level=LogLevel.Info, name="palplan",

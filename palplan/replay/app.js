@@ -109,7 +109,8 @@ function show(t) {
   const event = lastAtOrBefore(data.events, current, 't');
   document.getElementById('time').textContent = current.toFixed(3) + ' s / ' + data.duration.toFixed(3) + ' s';
   document.getElementById('segment').textContent = segment ? segment.kind + (segment.box >= 0 ? ', box ' + (segment.box + 1) : '') : '-';
-  document.getElementById('event').textContent = event ? event.kind + ' box ' + (event.box + 1) + ' at ' + event.t.toFixed(3) + ' s' : '-';
+  document.getElementById('event').textContent = !event ? '-'
+    : (event.text ? event.text : event.kind + ' box ' + (event.box + 1)) + ' at ' + event.t.toFixed(3) + ' s';
   slider.value = String(current);
   renderer.render(scene, camera);
   return poses;

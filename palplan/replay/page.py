@@ -20,6 +20,7 @@ from palplan.cellfile.schema import Cell
 from palplan.collision.shapes import link_primitives
 from palplan.errors import PalplanError
 from palplan.export.mcap_file import box_snapshots
+from palplan.production.record import shift_events
 from palplan.robot.kinematics import tool_pose
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
@@ -68,7 +69,11 @@ def page_data(traj: Trajectory, cell: Cell, robot: RobotModel, tasks: list[BoxTa
     frames = traj.positions[::step]
     prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
     tips = np.array([tool_pose(robot, q)[:3, 3] for q in frames])
-    events = events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)
+    events = [{"kind": e.kind, "t": e.time, "box": e.box}
+              for e in events_from_box_column(robot, cell, traj.times, traj.positions, traj.box)]
+    if traj.timeline is not None:  # a shift's: arrivals, waits and their cause, swaps too
+        events = [{"kind": e["kind"], "t": e["t"], "box": -1 if e.get("box") is None else e["box"],
+                   "text": e["text"]} for e in shift_events(traj.timeline)]
     snapshots = box_snapshots(traj, cell, tasks)
     return {
         "cell": cell.name, "duration": float(traj.times[-1]), "frame_period": step * traj.period,
@@ -81,7 +86,7 @@ def page_data(traj: Trajectory, cell: Cell, robot: RobotModel, tasks: list[BoxTa
         "pallet": cell.pallet.obstacle, "box_size": [float(v) for v in cell.box.size], "box_count": len(tasks),
         "boxes": [{"t": t, "boxes": [{"index": i, "where": where, "frame": frame, "pose": _rows(pose)}
                                      for i, where, frame, pose in items]} for t, items in snapshots],
-        "events": [{"kind": e.kind, "t": e.time, "box": e.box} for e in events],
+        "events": events,
         "segments": [{"kind": kind, "start": start, "end": end, "box": box} for kind, start, end, box in segments],
         "tool_path": [[round(float(v), 5) for v in p] for p in tips],
         "view_target": [0.3, 0.3, 0.35],
