@@ -197,10 +197,11 @@ class CollisionWorld:
         if scene.waiting is not None:
             objects[CONVEYOR_BOX] = self._box_object(CONVEYOR_BOX, tasks[scene.waiting].pick_pose)
         for shift_obstacle in scene_shift_obstacles(self.cell, scene):
-            objects[shift_obstacle.name] = self._shift_object(shift_obstacle)
+            objects[shift_obstacle.name] = self.shift_object(shift_obstacle)
         return objects
 
-    def _shift_object(self, obstacle: ShiftObstacle) -> fcl.CollisionObject:
+    def shift_object(self, obstacle: ShiftObstacle) -> fcl.CollisionObject:
+        """The fcl object of a queued box or a keep-out volume (made once)."""
         if obstacle.name not in self._box_objects:
             self._box_objects[obstacle.name] = fcl.CollisionObject(fcl_geometry("box", obstacle.size, 0.0),
                                                                    _transform(obstacle.pose))

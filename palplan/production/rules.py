@@ -14,12 +14,13 @@ def shift_rules(scenario: ProductionScenario, slot_layers: tuple[int, ...]) -> S
     The shift's boxes: for a shift of pallets, the boxes it stacks and as many more as the belt
     holds (no later box can arrive before the shift's end: the belt would be over full); for a
     shift of a duration, every box due by its end."""
-    return ShiftRules(arrivals_s=_shift_arrivals(scenario, len(slot_layers)), queue_max=scenario.queue_max,
+    return ShiftRules(arrivals_s=shift_arrivals(scenario, len(slot_layers)), queue_max=scenario.queue_max,
                       stations=len(scenario.stations), slot_layers=slot_layers, sheet_s=scenario.sheet_s,
                       swap_s=scenario.swap_s, shift_pallets=scenario.shift_pallets, shift_s=scenario.shift_s)
 
 
-def _shift_arrivals(scenario: ProductionScenario, boxes_per_pallet: int) -> tuple[float, ...]:
+def shift_arrivals(scenario: ProductionScenario, boxes_per_pallet: int) -> tuple[float, ...]:
+    """When each of the shift's boxes is due at the belt (ShiftRules.arrivals_s)."""
     arrivals = scenario.arrivals
     if scenario.shift_pallets is not None:
         return arrival_times_s(arrivals, scenario.shift_pallets * boxes_per_pallet + scenario.queue_max)

@@ -22,6 +22,7 @@ from palplan.validate.clearance import clearance_check, touch_check
 from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 from palplan.validate.derive import rest_stretches
 from palplan.validate.result import CheckResult, sample_index
+from palplan.validate.shift_checks import shift_checks
 from palplan.work_limits import MAX_CHECKED_STATES
 
 POSE_TOLERANCE_M = 0.001
@@ -239,8 +240,11 @@ def _all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
                 poses: np.ndarray | None) -> list[CheckResult]:
     poses = tool_poses(robot, traj.positions) if poses is None else poses
     period = cell.motion.sample_period
+    # a shift's boxes are those it grasps (the tasks run on: the next box waits at the pick)
+    placed = tasks if cell.production is None else tasks[:int(np.max(traj.box, initial=-1)) + 1]
     return (joint_limit_checks(robot, traj, period) + derivative_agreement_checks(robot, traj, stored_derivatives,
                                                                                   period)
-            + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, tasks)
+            + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, placed)
             + vertical_line_checks(robot, cell, traj, poses) + [clearance_check(robot, cell, traj, tasks),
-                                                                 touch_check(robot, cell, traj, tasks)])
+                                                                 touch_check(robot, cell, traj, tasks)]
+            + shift_checks(robot, cell, traj, tasks, REST_TOLERANCE_RAD_S))

@@ -200,12 +200,19 @@ def trajectory_from_raw(raw: RawTrajectory, robot: RobotModel, cell: Cell,
 def job_tasks(raw: RawTrajectory, cell: Cell) -> list[BoxTask]:
     """The boxes the file's box column asks for (after the structure check has bounded it)."""
     box = raw.column("box")
-    return box_tasks(cell, 1 if box is None else pallets_in(box, cell))
+    return checked_tasks(cell, box)
+
+
+def checked_tasks(cell: Cell, box: np.ndarray | None) -> list[BoxTask]:
+    """The boxes a trajectory is checked with: the pallets its box column fills, and in a
+    production shift one more (the belt runs on: a box waits at the pick at the end too)."""
+    pallets = 1 if box is None else pallets_in(box, cell)
+    return box_tasks(cell, pallets + (1 if cell.production is not None else 0))
 
 
 def check_trajectory(robot: RobotModel, cell: Cell, traj: Trajectory, stored: bool = True) -> list[CheckResult]:
     """All checks of an in-memory trajectory, with events and scenes derived from its samples."""
-    tasks = box_tasks(cell, pallets_in(traj.box, cell))
+    tasks = checked_tasks(cell, traj.box)
     poses = tool_poses(robot, traj.positions)  # once, for the scenes, the box and the lines
     derived = Trajectory(times=traj.times, positions=traj.positions, velocities=traj.velocities,
                          accelerations=traj.accelerations, box=traj.box,
