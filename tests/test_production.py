@@ -332,14 +332,14 @@ def _replace(path, old: str, new: str) -> None:
     path.write_text(text.replace(old, new, 1))
 
 
-_RATE = "rate_per_min = 16.0"
+_RATE = "rate_per_min = 14.0"
 _STATION_2 = 'obstacle = "pallet_2"'
 
 
 @pytest.mark.parametrize("old,new,field", [
     (_RATE, "rate_per_min = 0.0", "production.rate_per_min"),
     (_RATE, "rate_per_min = -4.0", "production.rate_per_min"),
-    ("jitter_s = 1.5", "jitter_s = 3.75", "production.jitter_s"),
+    ("jitter_s = 1.5", "jitter_s = 4.5", "production.jitter_s"),
     ("queue_max = 3", "queue_max = 0", "production.queue_max"),
     ("queue_max = 3", "queue_max = 4", "production.queue_max"),  # the 4th box off the belt
     ("queue_gap_m = 0.05", "queue_gap_m = -0.05", "production.queue_gap_m"),
@@ -419,4 +419,5 @@ def test_a_duration_shift_reads_its_arrivals_to_its_end(shift_copy):
     scenario = load_cell(shift_copy).production
     rules = shift_rules(scenario, (0, 0, 1, 1, 2, 2))
     assert rules.shift_s == 60.0 and all(t <= 60.0 for t in rules.arrivals_s)
-    assert len(rules.arrivals_s) == math.floor(60.0 / 3.75) + 1 or rules.arrivals_s[-1] + 3.75 > 60.0
+    gap = 60.0 / 14.0
+    assert len(rules.arrivals_s) == math.floor(60.0 / gap) + 1 or rules.arrivals_s[-1] + gap > 60.0

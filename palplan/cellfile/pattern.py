@@ -202,10 +202,18 @@ def station_obstacles(cell: Cell) -> tuple[str, ...]:
     return (cell.pallet.obstacle,)
 
 
+def station_turns(cell: Cell) -> tuple[float, ...]:
+    """Per station (station_obstacles), how its pattern is turned from the first's (rad)."""
+    if cell.production is not None and cell.production.stations:
+        return tuple(station.pattern_turn_rad for station in cell.production.stations)
+    return (0.0,)
+
+
 def box_tasks(cell: Cell, pallets: int = 1) -> list[BoxTask]:
     """The pallet's slots in fill order (cell.pallet.slots), pallet after pallet; pallet p stands
     on station p modulo the stations (station_obstacles), each slot where it is on that pallet."""
     stations = [cell.obstacle(name) for name in station_obstacles(cell)]
+    turns = station_turns(cell)
     height = float(cell.box.size[2])
     pick_pose = pose_from_xyz_yaw(cell.pick.center, cell.pick.yaw)
     supports = slot_supports(cell.pallet, cell.box.size)
@@ -214,13 +222,16 @@ def box_tasks(cell: Cell, pallets: int = 1) -> list[BoxTask]:
         station = number % len(stations)
         pallet = stations[station]
         first = len(tasks)
+        turn = _rotation(turns[station])
         for slot_index, slot in enumerate(cell.pallet.slots):
-            centre = np.array([pallet.center[0] + slot.xy[0], pallet.center[1] + slot.xy[1],
+            xy = turn @ slot.xy
+            centre = np.array([pallet.center[0] + xy[0], pallet.center[1] + xy[1],
                                pallet.top_z + slot.layer * height + height / 2.0])
             below = tuple(placed_box_name(first + k) for k in supports[slot_index]) or (pallet.name,)
             tasks.append(BoxTask(index=len(tasks), pallet=number, slot=slot_index, stack=slot.stack, layer=slot.layer,
                                  row=slot.row, column=slot.column, pick_pose=pick_pose,
-                                 place_pose=pose_from_xyz_yaw(centre, slot.yaw), pick_support=cell.pick.support,
+                                 place_pose=pose_from_xyz_yaw(centre, slot.yaw + turns[station]),
+                                 pick_support=cell.pick.support,
                                  place_support=below[0], place_supports=below, station=station,
                                  named_station=len(stations) > 1))
     return tasks

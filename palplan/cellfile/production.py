@@ -28,6 +28,7 @@ from palplan.work_limits import MAX_BOXES, MAX_CELL_EXTENT_M, MAX_PALLETS, MAX_Q
 _TABLE = "production"
 _SIZE_TOLERANCE_M = 1e-9  # two sizes this near are the same
 _OVERLAP_TOLERANCE_M = 1e-9  # volumes reaching no deeper into each other than this only touch
+_STATION_TURNS_DEG = (0.0, 180.0)  # a station's pattern as the first's, or turned half a turn
 # the ready pose's tool this far above its pose at the grasp, unless the file says: above the
 # spec's approach line, clear of a box arriving under it and a short move from the line's top
 DEFAULT_READY_ABOVE_PICK_M = 0.15
@@ -202,12 +203,13 @@ def _stations(reader: TomlReader, obstacles: tuple[Obstacle, ...], pallet: Palle
         names = []
         for i in range(len(raw)):
             reader.table(f"{field}[{i}]")
-            names.append((f"{field}[{i}].obstacle", reader.string(f"{field}[{i}].obstacle")))
+            names.append((f"{field}[{i}].obstacle", reader.string(f"{field}[{i}].obstacle"),
+                          _station_turn(reader, f"{field}[{i}].turn_deg")))
     else:
-        names = [("pallet.obstacle", pallet.obstacle)]
+        names = [("pallet.obstacle", pallet.obstacle, 0.0)]
     reference = by_name.get(pallet.obstacle)
     stations: list[Station] = []
-    for name_field, name in names:
+    for name_field, name, turn in names:
         if name not in by_name:
             raise reader.fail(name_field, f"names no obstacle (known: {sorted(by_name)})")
         if any(s.obstacle == name for s in stations):
@@ -225,8 +227,21 @@ def _stations(reader: TomlReader, obstacles: tuple[Obstacle, ...], pallet: Palle
                 raise reader.fail(name_field, f"the keep-out of {name!r} during a swap (its footprint up to "
                                   f"{keep_out_m:g} m above it, {_TABLE}.swap_keep_out_height_m) reaches "
                                   f"{depth * 1000:.1f} mm into {other.name}")
-        stations.append(Station(obstacle=name, keep_out_min_m=low, keep_out_max_m=high))
+        stations.append(Station(obstacle=name, keep_out_min_m=low, keep_out_max_m=high, pattern_turn_rad=turn))
     return tuple(stations)
+
+
+def _station_turn(reader: TomlReader, field: str) -> float:
+    """How the station's pattern is turned from the first's (rad): none, or half a turn (a
+    mirrored dual station builds both pallets from the robot's side)."""
+    if not reader.has(field):
+        return 0.0
+    turn = reader.number(field)
+    if turn not in _STATION_TURNS_DEG:
+        turns = ", ".join(f"{t:g}" for t in _STATION_TURNS_DEG)
+        raise reader.fail(field, f"{turn:g} deg: a station's pattern is turned by one of {turns} deg "
+                                 "(its slots still fit the pallet)")
+    return math.radians(turn)
 
 
 def _check_queue(reader: TomlReader, obstacles: tuple[Obstacle, ...], box: BoxSpec, pick: PickSpec,

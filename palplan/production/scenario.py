@@ -46,6 +46,7 @@ class Station:
     obstacle: str  # the obstacle's name
     keep_out_min_m: np.ndarray  # (3,) world corner, lowest x, y, z
     keep_out_max_m: np.ndarray  # (3,) world corner, highest x, y, z
+    pattern_turn_rad: float = 0.0  # its pattern turned about the pallet's centre from the first station's
 
 
 @dataclass(frozen=True)
