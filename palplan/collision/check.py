@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import coal
 import fcl
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask
-from palplan.collision.world import CollisionWorld, Scene
+from palplan.collision.world import CollisionWorld, Scene, scene_shift_obstacles
 
 _REQUEST = fcl.CollisionRequest()
 _DIST_REQUEST = fcl.DistanceRequest(enable_signed_distance=True)
@@ -66,6 +68,12 @@ class SceneChecker:
         # the cylinders among the obstacles, (radius, radius, length): their distances get a second opinion
         self.cylinders = {o.name: np.asarray(o.size, dtype=float) for o in world.cell.obstacles
                           if o.shape == "cylinder" and o.name in self.obstacles}
+        # each obstacle's bounding sphere radius (about its centre): a lower bound on distances
+        sizes = {o.name: (o.shape, np.asarray(o.size, dtype=float)) for o in world.cell.obstacles}
+        sizes |= {o.name: ("box", o.size) for o in scene_shift_obstacles(world.cell, scene)}
+        self.obstacle_radius = {name: _bounding_radius(*sizes.get(name, ("box", world.cell.box.size)), 0.0)
+                                for name in self.obstacles}
+        self._pairs: _PairBounds | None = None
 
     def valid(self, q: np.ndarray) -> bool:
         """True when no robot body comes within the world's inflation of an obstacle or of itself."""
@@ -84,6 +92,26 @@ class SceneChecker:
             if fcl.collide(oa, ob, _REQUEST, fcl.CollisionResult()):
                 return False
         return True
+
+    def nearest(self, q: np.ndarray) -> tuple[str, str, float]:
+        """The pair nearest at q, as the least of clearances(q): pairs are measured in the order
+        of a lower bound on their distance (their bounding spheres'), until no bound is below the
+        least distance found."""
+        if self._pairs is None:
+            self._pairs = _PairBounds(self)
+        self.world.place(q, self.moving, with_self=bool(self.self_pairs))
+        pairs = self._pairs
+        centres = np.array([obj.getTranslation() for obj in pairs.objects])
+        bounds = np.linalg.norm(centres[pairs.first] - centres[pairs.second], axis=1) - pairs.radii
+        best = (math.inf, "-", "-")
+        for k in np.argsort(bounds, kind="stable"):
+            if bounds[k] > best[0]:
+                break
+            first, second, both = pairs.names[k][0], pairs.names[k][1], pairs.cylinders[k]
+            distance = pair_distance(pairs.objects[pairs.first[k]], pairs.objects[pairs.second[k]], both)
+            if distance < best[0]:
+                best = (distance, first, second)
+        return best[1], best[2], best[0]
 
     def clearances(self, q: np.ndarray) -> list[tuple[str, str, float]]:
         """(robot body, obstacle or body, signed distance) for every checked pair at q (m)."""
@@ -108,3 +136,59 @@ class SceneChecker:
                         pa.kind == pb.kind == "cylinder") else None  # each side takes half the margin
                     out.append((a, b, pair_distance(oa, ob, both)))
         return out
+
+
+def _bounding_radius(kind: str, size: np.ndarray, inflate: float) -> float:
+    """The radius of a sphere about a primitive's centre holding it, inflated by `inflate`."""
+    if kind == "box":
+        return float(np.linalg.norm(size)) / 2.0 + inflate
+    if kind == "cylinder":
+        return float(math.hypot(size[0], size[2] / 2.0)) + inflate
+    return float(size[0]) + inflate
+
+
+class _PairBounds:
+    """Every pair clearances() measures, in its order, with what bounds its distance from below:
+    the objects' centres (read at each query) and the sum of their bounding radii."""
+
+    def __init__(self, checker: SceneChecker) -> None:
+        world, inflate = checker.world, checker.world.inflate
+        allowed: dict[str, set[str]] = {}
+        for body, obstacle in checker.scene.touching:
+            allowed.setdefault(body, set()).add(obstacle)
+        self.objects: list[fcl.CollisionObject] = []
+        index: dict[int, int] = {}
+
+        def at(obj: fcl.CollisionObject) -> int:
+            if id(obj) not in index:
+                index[id(obj)] = len(self.objects)
+                self.objects.append(obj)
+            return index[id(obj)]
+
+        first, second, radii = [], [], []
+        self.names: list[tuple[str, str]] = []
+        self.cylinders: list = []
+        for name in checker.moving:
+            for prim, obj in world.bodies[name]:
+                for obstacle_name, other in checker.obstacles.items():
+                    if obstacle_name in allowed.get(name, ()):
+                        continue
+                    first.append(at(obj))
+                    second.append(at(other))
+                    radii.append(_bounding_radius(prim.kind, prim.size, inflate)
+                                 + checker.obstacle_radius[obstacle_name])
+                    self.names.append((name, obstacle_name))
+                    self.cylinders.append(((prim.size, inflate), (checker.cylinders[obstacle_name], 0.0))
+                                          if prim.kind == "cylinder" and obstacle_name in checker.cylinders else None)
+        for a, b in checker.self_pairs:
+            for pa, oa in world.self_bodies[a]:
+                for pb, ob in world.self_bodies[b]:
+                    first.append(at(oa))
+                    second.append(at(ob))
+                    radii.append(_bounding_radius(pa.kind, pa.size, inflate / 2.0)
+                                 + _bounding_radius(pb.kind, pb.size, inflate / 2.0))
+                    self.names.append((a, b))
+                    self.cylinders.append(((pa.size, inflate / 2.0), (pb.size, inflate / 2.0))
+                                          if pa.kind == pb.kind == "cylinder" else None)
+        self.first, self.second = np.array(first, dtype=int), np.array(second, dtype=int)
+        self.radii = np.array(radii)

@@ -40,15 +40,14 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     seen: set[tuple] = set()
     unique: list[tuple[Scene, int, int]] = []
     for seg in traj.segments:
-        k0, k1 = _sample_range(traj, seg)
-        if np.all(traj.positions[k0:k1 + 1] == traj.positions[k0]):
-            k1 = k0  # at rest (a dwell, a wait): one state is the whole segment
-        # the same samples among the same geometry (the next pallet's boxes stand where this
-        # pallet's did) have the same distances: measured once
-        key = (traj.positions[k0:k1 + 1].tobytes(), _geometry_key(seg.scene, tasks))
-        if key not in seen:
-            seen.add(key)
-            unique.append((seg.scene, k0, k1))
+        geometry = _geometry_key(seg.scene, tasks)
+        for k0, k1 in moving_pieces(traj.positions, *_sample_range(traj, seg)):
+            # the same samples among the same geometry (the next pallet's boxes stand where this
+            # pallet's did) have the same distances: measured once
+            key = (traj.positions[k0:k1 + 1].tobytes(), geometry)
+            if key not in seen:
+                seen.add(key)
+                unique.append((seg.scene, k0, k1))
     radii = displacement_bounds(robot, worlds.boolean.link_prims, cell.box.reach_from_tool, cell.robot.tool_frame, 0.0)
     states = sum(_state_count(traj.positions[k0:k1 + 1], radii) for _, k0, k1 in unique)
     if states > MAX_CHECKED_STATES:
@@ -73,6 +72,23 @@ def clearance_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list
     return CheckResult("clearance", value >= margin - 1e-9, value, margin, "m", worst[1],
                        f"checked states at most {CLEARANCE_STEP_M * 1000:.0f} mm of robot motion apart; "
                        "allowed touches excluded")
+
+
+def moving_pieces(positions: np.ndarray, first: int, last: int) -> list[tuple[int, int]]:
+    """(first, last) samples of the stretches of first..last where the robot moves, and one
+    sample of each stretch where it stands still (a dwell, a wait: its samples are all one
+    state); together they hold every state of first..last."""
+    if last <= first:
+        return [(first, last)]
+    still = np.all(positions[first + 1:last + 1] == positions[first:last], axis=1)  # interval k -> k + 1
+    pieces: list[tuple[int, int]] = []
+    k = first
+    changes = np.flatnonzero(np.diff(still.astype(np.int8))) + 1  # where a run of intervals ends
+    for end in [*changes.tolist(), len(still)]:
+        stop = first + end  # the run covers samples k .. stop
+        pieces.append((k, k) if still[k - first] else (k, stop))
+        k = stop
+    return pieces
 
 
 def _state_count(positions: np.ndarray, radii: np.ndarray) -> float:
@@ -140,7 +156,7 @@ def _segment_clearance(worlds: _ClearanceWorlds, scene: Scene, tasks: list[BoxTa
 
     def measure(t: float, q: np.ndarray) -> float:
         nonlocal worst
-        body, other, distance = min(exact.clearances(q), key=lambda p: p[2])
+        body, other, distance = exact.nearest(q)
         if distance < worst[0]:
             worst = (distance, f"t={t:.3f} s, {body} - {other}")
         return distance
