@@ -3,8 +3,8 @@ yardsticks: the physical bound (no path between the same rest states can be fast
 bound with A1 held on the vertical lines, within what the line tolerance and the tilt limit let
 it turn there (bounds.py), TOPP-RA's
 second-order optimum along the same paths (path_bound.py) and the report's controller on the same
-poses. For the default cell and a long job of several pallets; prints a table and writes
-out/bench.json."""
+poses. For the default cell, a long job of several pallets and a production shift of hours
+(shift.py); prints a table and writes out/bench.json."""
 
 from __future__ import annotations
 
@@ -24,6 +24,7 @@ from palplan import __version__
 from palplan.bench.baseline import run_report_controller
 from palplan.bench.bounds import line_aware_bound, physical_bound
 from palplan.bench.path_bound import path_bound
+from palplan.bench.shift import print_shift, shift_figures
 from palplan.bench.targets import load_targets, target_rows
 from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
@@ -196,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out")
     parser.add_argument("--optimise", action="store_true",
                         help="with the cell's optimiser on (palplan plan --optimise)")
+    parser.add_argument("--shift-cell", default="cell/shift.toml", help="the production shift's cell")
+    parser.add_argument("--shift-hours", type=float, default=8.0, help="hours of the production shift (0: skip it)")
     parser.add_argument("--targets", default="cell/benchmark.toml",
                         help="the targets and the other planners' figures the results are held against")
     args = parser.parse_args(argv)
@@ -211,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.long_pallets > 0:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
+    if args.shift_hours > 0 and not args.optimise:
+        figures["production_shift"] = shift_figures(args.shift_cell, args.shift_hours)
+        print_shift(figures["production_shift"])
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
     print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:
