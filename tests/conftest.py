@@ -1,9 +1,10 @@
-"""Shared fixtures: the default cell, its robot, and one default plan run through the CLI."""
+"""Shared fixtures: the default cell, its robot, one default plan run through the CLI, the browser."""
 
 from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -57,3 +58,15 @@ def cell_copy(tmp_path):
 
 def as_array(x) -> np.ndarray:
     return np.asarray(x, dtype=float)
+
+
+@pytest.fixture(scope="session")
+def chromium() -> str:
+    path = shutil.which("chromium")
+    if path is None:
+        # the test set-up installs Debian's chromium where it is missing (CI runs as root)
+        subprocess.run(["apt-get", "update", "-qq"], check=True, capture_output=True)
+        subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, capture_output=True)
+        path = shutil.which("chromium")
+    assert path, "chromium could not be installed"
+    return path

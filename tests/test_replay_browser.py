@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 import subprocess
 
 import matplotlib.image as mpimg
 import numpy as np
-import pytest
 
 from palplan.cli import main
 
@@ -19,18 +17,6 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader
          "--disable-default-apps", "--hide-scrollbars", "--window-size=1000,700", "--virtual-time-budget=10000",
          # any request that leaves the machine goes to a dead proxy and fails
          "--proxy-server=http://127.0.0.1:9", "--proxy-bypass-list=<-loopback>"]
-
-
-@pytest.fixture(scope="session")
-def chromium() -> str:
-    path = shutil.which("chromium")
-    if path is None:
-        # the test set-up installs Debian's chromium where it is missing (CI runs as root)
-        subprocess.run(["apt-get", "update", "-qq"], check=True, capture_output=True)
-        subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, capture_output=True)
-        path = shutil.which("chromium")
-    assert path, "chromium could not be installed"
-    return path
 
 
 def _run(chromium, tmp_path, url, *extra) -> subprocess.CompletedProcess:

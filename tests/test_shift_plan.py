@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from palplan.production.scenario import ListedArrivals, RateArrivals
 from palplan.production.timeline import EXCHANGE, NO_BOX, SHEET, WAIT
 from palplan.shift_pipeline import ShiftMotions, shift_timeline, shift_trajectory
 from palplan.validate.run import check_trajectory
+from tests.test_replay_browser import _run as _browse
 
 CELL = Path(__file__).resolve().parents[1] / "cell" / "shift.toml"
 
@@ -255,3 +257,15 @@ def test_slip_sheets_are_waits_after_their_layers(planned):
     assert not _failed(checks)
     sheets = [s for s in timeline.spans if s.kind == WAIT and s.what == SHEET]
     assert [round(s.duration_s, 3) for s in sheets] == [2.0, 3.0]  # after layers 1 and 3
+
+
+def test_the_replay_page_shows_the_shifts_events(planned, chromium, tmp_path):
+    _, folder = planned
+    run = _browse(chromium, tmp_path, (folder / "replay.html").as_uri() + "#selftest", "--dump-dom")
+    found = re.search(r'<pre id="selftest-result">(.*?)</pre>', run.stdout, re.S)
+    assert found, run.stderr[-2000:]
+    result = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert result["errors"] == []
+    events = json.loads((folder / "trajectory.json").read_text())["production"]["events"]
+    shown = [e for e in events if e["t"] <= result["sliderTime"] + 1e-9][-1]
+    assert result["event"].startswith(shown["text"])
