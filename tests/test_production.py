@@ -421,3 +421,18 @@ def test_a_duration_shift_reads_its_arrivals_to_its_end(shift_copy):
     assert rules.shift_s == 60.0 and all(t <= 60.0 for t in rules.arrivals_s)
     gap = 60.0 / 14.0
     assert len(rules.arrivals_s) == math.floor(60.0 / gap) + 1 or rules.arrivals_s[-1] + gap > 60.0
+
+
+def test_set_adds_an_optional_field_and_takes_the_place_of_its_other_form(shift_copy):
+    cell = load_cell(shift_copy, {"production.ready_above_pick_m": 0.12, "production.sheet_s": 1.5})
+    assert cell.production.ready_above_pick_m == 0.12 and set(cell.production.sheet_s) == {1.5}
+    duration = load_cell(shift_copy, {"production.shift_s": 600.0}).production
+    assert duration.shift_s == 600.0 and duration.shift_pallets is None
+    listed = load_cell(shift_copy, {"production.arrivals_s": [4.0 * k for k in range(40)]}).production
+    assert listed.arrivals.times_s[:2] == (0.0, 4.0)
+    with pytest.raises(CellError) as info:  # given both in one run: still one too many
+        load_cell(shift_copy, {"production.shift_s": 600.0, "production.shift_pallets": 2})
+    assert info.value.field in ("production.shift_s", "production.shift_pallets")
+    with pytest.raises(CellError) as info:
+        load_cell(shift_copy, {"production.ready_above_pick_m": 0.05})
+    assert info.value.field == "production.ready_above_pick_m" and "approach line" in str(info.value)

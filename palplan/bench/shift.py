@@ -1,5 +1,5 @@
 """`make bench`'s production row: a shift of hours (cell/shift.toml with its pallets replaced by a
-duration) planned in a fresh process, for its planning time per stage, its peak memory and the
+duration: --set production.shift_s) planned in a fresh process, for its planning time per stage, its peak memory and the
 boxes per hour it stacks. `python -m palplan.bench.shift --cell cell/shift.toml --hours 8`.
 
 The plan is the whole of `palplan plan`'s work up to the checked trajectory in memory; the files
@@ -10,42 +10,27 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import resource
-import shutil
 import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 from palplan.cellfile.load import load_cell
 
 SECONDS_PER_HOUR = 3600.0
-_SHIFT_PALLETS = re.compile(r"^shift_pallets\s*=.*$", re.MULTILINE)
 
 
-def hours_cell(cell_path: str, hours: float, folder: Path) -> Path:
-    """A copy of a shift's cell file (and its URDF) in `folder`, the shift `hours` long instead
-    of its pallets; checked by loading it."""
-    source = Path(cell_path)
-    text = source.read_text(encoding="utf-8")
-    if not _SHIFT_PALLETS.search(text):
-        raise ValueError(f"{cell_path}: no production.shift_pallets line to replace by a duration")
-    copy = folder / source.name
-    copy.write_text(_SHIFT_PALLETS.sub(f"shift_s = {hours * SECONDS_PER_HOUR:.1f}", text, count=1), encoding="utf-8")
-    urdf = load_cell(cell_path).robot.urdf_path
-    shutil.copyfile(urdf, folder / Path(urdf).name)
-    load_cell(str(copy))
-    return copy
+def hours_edits(hours: float) -> dict:
+    """The edits that make a shift of pallets one of `hours` (shift_s takes shift_pallets' place)."""
+    return {"production.shift_s": hours * SECONDS_PER_HOUR}
 
 
-def measure(cell_path: str) -> dict:
-    """One plan of the cell in this process: wall time, stages, peak memory, the shift's report."""
+def measure(cell_path: str, hours: float) -> dict:
+    """One plan of the shift in this process: wall time, stages, peak memory, the shift's report."""
     from palplan.pipeline import plan
 
     began = time.perf_counter()
-    result = plan(cell_path)
+    result = plan(cell_path, edits=hours_edits(hours))
     wall = time.perf_counter() - began
     failed = [c.line() for c in result.checks if not c.ok]
     report = result.shift.report
@@ -59,11 +44,10 @@ def measure(cell_path: str) -> dict:
 
 def shift_figures(cell_path: str, hours: float) -> dict:
     """The shift of `hours` planned in a fresh process (its own peak memory)."""
-    with tempfile.TemporaryDirectory(prefix="palplan-shift-") as folder:
-        copy = hours_cell(cell_path, hours, Path(folder))
-        # its progress and any error on stderr, as they come; its figures on stdout
-        done = subprocess.run([sys.executable, "-m", "palplan.bench.shift", "--measure", str(copy)],
-                              stdout=subprocess.PIPE, text=True)
+    load_cell(cell_path, hours_edits(hours))  # a bad cell or duration fails here, before the child
+    # its progress and any error on stderr, as they come; its figures on stdout
+    done = subprocess.run([sys.executable, "-m", "palplan.bench.shift", "--measure", cell_path, "--hours", str(hours)],
+                          stdout=subprocess.PIPE, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"the {hours:g}-hour shift of {cell_path} failed ({done.returncode})")
     figures = json.loads(done.stdout.strip().splitlines()[-1])
@@ -91,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--measure", help=argparse.SUPPRESS)  # the child's run: one plan, its figures as JSON
     args = parser.parse_args(argv)
     if args.measure:
-        print(json.dumps(measure(args.measure)))
+        print(json.dumps(measure(args.measure, args.hours)))
         return 0
     figures = shift_figures(args.cell, args.hours)
     print_shift(figures)

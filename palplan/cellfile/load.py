@@ -21,7 +21,7 @@ from palplan.cellfile.pattern import (
     pattern_slots,
     rectangle_gaps,
 )
-from palplan.cellfile.production import read_production
+from palplan.cellfile.production import OPTIONAL_FIELDS, REPLACES, read_production
 from palplan.cellfile.reader import (
     TomlReader,
     check_number,
@@ -82,6 +82,9 @@ def load_cell(path: str | Path, edits: dict[str, Any] | None = None) -> Cell:
     shown = str(path)
     raw, data = read_toml(path)
     for field, value in (edits or {}).items():
+        clash = [other for other in REPLACES.get(field, ()) if other in (edits or {})]
+        if clash:
+            raise CellError(shown, field, f"cannot be edited together with {clash[0]}: give either, not both")
         _set_field(shown, data, field, value)
     reader = TomlReader(shown, data)
 
@@ -153,8 +156,12 @@ def _set_field(shown: str, data: dict[str, Any], field: str, value: Any) -> None
         if isinstance(part, int):
             if not isinstance(node, list) or part >= len(node):
                 raise CellError(shown, field, "cannot be edited: no such item in the file")
-        elif isinstance(node, dict) and part not in node and field in BY_FIELD:
-            node[part] = {} if not last else None  # a setting the file leaves at its default
+        elif isinstance(node, dict) and part not in node and (field in BY_FIELD or field in OPTIONAL_FIELDS):
+            node[part] = {} if not last else None  # a setting or optional field the file leaves out
+        elif last and isinstance(node, dict) and part not in node and field in REPLACES and any(
+                other.rsplit(".", 1)[-1] in node for other in REPLACES[field]):
+            for other in REPLACES[field]:  # the other way of giving it, which this takes the place of
+                node.pop(other.rsplit(".", 1)[-1], None)
         elif not isinstance(node, dict) or part not in node:
             near = near_miss(part, node, path[:depth]) if isinstance(node, dict) else ""
             raise CellError(shown, field, f"cannot be edited: no such field in the file or setting{near}")

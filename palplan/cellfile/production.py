@@ -26,6 +26,15 @@ from palplan.production.scenario import Arrivals, ListedArrivals, ProductionScen
 from palplan.work_limits import MAX_BOXES, MAX_CELL_EXTENT_M, MAX_PALLETS, MAX_QUEUE_BOXES, MAX_SAMPLES
 
 _TABLE = "production"
+# fields a file may leave out, which --set may add
+OPTIONAL_FIELDS = frozenset({f"{_TABLE}.ready_above_pick_m", f"{_TABLE}.sheet_s"})
+# one of two ways to give a thing: --set of one takes the place of the other (and its partners)
+REPLACES = {
+    f"{_TABLE}.shift_s": (f"{_TABLE}.shift_pallets",),
+    f"{_TABLE}.shift_pallets": (f"{_TABLE}.shift_s",),
+    f"{_TABLE}.arrivals_s": (f"{_TABLE}.rate_per_min", f"{_TABLE}.jitter_s", f"{_TABLE}.seed"),
+    f"{_TABLE}.rate_per_min": (f"{_TABLE}.arrivals_s",),
+}
 _SIZE_TOLERANCE_M = 1e-9  # two sizes this near are the same
 _OVERLAP_TOLERANCE_M = 1e-9  # volumes reaching no deeper into each other than this only touch
 _STATION_TURNS_DEG = (0.0, 180.0)  # a station's pattern as the first's, or turned half a turn
