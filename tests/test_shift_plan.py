@@ -269,3 +269,8 @@ def test_the_replay_page_shows_the_shifts_events(planned, chromium, tmp_path):
     events = json.loads((folder / "trajectory.json").read_text())["production"]["events"]
     shown = [e for e in events if e["t"] <= result["sliderTime"] + 1e-9][-1]
     assert result["event"].startswith(shown["text"])
+
+
+def test_a_shift_takes_no_pallets_option(tmp_path, capsys):
+    assert main(["plan", str(CELL), "--pallets", "2", "--out", str(tmp_path / "out")]) == 2
+    assert "--pallets" in capsys.readouterr().err
