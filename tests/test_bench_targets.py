@@ -30,7 +30,8 @@ def test_the_shipped_targets_are_issue_5s():
     targets = load_targets(TARGETS)
     assert (targets.default_plan_wall_s, targets.planning_stage_wall_s, targets.long_job_wall_s) == (2.0, 0.1, 10.0)
     assert (targets.ratio_to_physical_bound, targets.speedup_vs_report_controller) == (1.25, 4.0)
-    assert {(o.trajectory_s, o.compared_on) for o in targets.others} == {(20.8, "default"), (19.7, "default")}
+    on_default = {(o.trajectory_s, o.compared_on) for o in targets.others if o.compared_on == "default"}
+    assert on_default == {(20.8, "default"), (19.7, "default")}
 
 
 def test_wall_times_and_the_planning_stage_are_met_or_not():
@@ -58,12 +59,18 @@ def test_a_missed_duration_is_out_of_reach_only_where_the_bound_with_the_lines_i
 
 def test_the_other_planners_are_compared_on_their_own_cell_only():
     targets = load_targets(TARGETS)
-    between = target_rows(targets, "default", figures(20.0), None)[-2:]  # 20.8 s and 19.7 s
+    others = len(targets.others)
+    rows = target_rows(targets, "default", figures(20.0), None)[-others:]
+    between = [row for row in rows if row.status != NOT_COMPARED]  # 20.8 s and 19.7 s
     assert [row.status for row in between] == [MET, NOT_MET]
     assert "breaks the jerk limit" in between[0].note and "passes every check" in between[0].note
-    elsewhere = target_rows(targets, "square_base", figures(10.0), None)[-2:]
-    assert [row.status for row in elsewhere] == [NOT_COMPARED, NOT_COMPARED]
+    elsewhere = target_rows(targets, "square_base", figures(10.0), None)[-others:]
+    assert {row.status for row in elsewhere} == {NOT_COMPARED}
     assert "'default'" in elsewhere[0].note and "'square_base'" in elsewhere[0].note
+    # a cluttered cell is held against roboplan's figure on that cell only
+    fence = [row for row in target_rows(targets, "clutter_fence", figures(20.0), None)[-others:]
+             if row.status != NOT_COMPARED]
+    assert len(fence) == 1 and "roboplan" in fence[0].target
 
 
 @settings(max_examples=200, deadline=None)
@@ -79,6 +86,7 @@ def test_a_duration_row_says_met_exactly_when_the_duration_is_within_it(duration
 
 
 OTHER = '[[others]]\nname = "x"\ncompared_on = "default"\ntrajectory_s = {}\nplanning_s = 1\n'
+ADDED = f"others[{len(load_targets(TARGETS).others)}]"  # an entry appended to the shipped ones
 
 
 @pytest.mark.parametrize("edit, field", [
@@ -86,8 +94,8 @@ OTHER = '[[others]]\nname = "x"\ncompared_on = "default"\ntrajectory_s = {}\npla
     (lambda text: text.replace("default_plan_wall_s = 2.0", "default_plan_wall_s = -1.0"),
      "targets.default_plan_wall_s"),
     (lambda text: text.replace("default_plan_wall_s", "default_plan_wal_s"), "targets.default_plan_wal_s"),
-    (lambda text: text + OTHER.format(0), "others[2].trajectory_s"),
-    (lambda text: text + OTHER.format(1) + "planing_s = 2\n", "others[2].planing_s"),
+    (lambda text: text + OTHER.format(0), f"{ADDED}.trajectory_s"),
+    (lambda text: text + OTHER.format(1) + "planing_s = 2\n", f"{ADDED}.planing_s"),
     (lambda text: "others = 3\n" + text.split("[[others]]")[0], "others"),
 ])
 def test_a_bad_targets_file_names_its_field(tmp_path, edit, field):
