@@ -42,7 +42,6 @@ import roboplan.toppra as rt
 HELD_BOX = "held_box"
 CONVEYOR_BOX = "conveyor_box"
 COLOR = np.array([0.5, 0.5, 0.5, 1.0])
-TOUCH_GAP_M = 0.001  # how far a touching face stays from what it touches, in roboplan's scene
 
 
 @dataclass(frozen=True)
@@ -164,14 +163,18 @@ class CellScene:
             self.scene.importJointLimitsFromConfig(rc.loadJointLimitsConfig(handle.name))
         finally:
             os.unlink(handle.name)
-        self.links = [link.get("name") for link in ET.fromstring(urdf_text).findall("link")
-                      if link.find("collision") is not None]
-        self.fixed_links = [self.links[0]]  # the URDF root: on no joint, it only takes part in self checks
+        tree = ET.fromstring(urdf_text)
+        children = {joint.find("child").get("link") for joint in tree.findall("joint")}
+        # the URDF root, on no joint, cannot move relative to the cell: as in palplan, it only
+        # takes part in self checks
+        self.fixed_links = [link.get("name") for link in tree.findall("link")
+                            if link.get("name") not in children and link.find("collision") is not None]
         allowed = [tuple(p) for p in robot["allowed_self_pairs"] if HELD_BOX not in p]
         self.held_allowed = [p[0] if p[1] == HELD_BOX else p[1] for p in robot["allowed_self_pairs"] if HELD_BOX in p]
         self.scene.setCollisions(allowed, False)
         self.base = np.asarray(robot["base_xyz_m"], dtype=float)  # the URDF root in the world
         self.box_size = np.asarray(cell["box"]["size_m"], dtype=float)
+        self.touch_gap = float(cell["motion"].get("touch_overlap_max_m", 0.0001))
         self.plan = plan
         self.objects: list[str] = []
         for obstacle in cell["obstacles"]:
@@ -206,11 +209,12 @@ class CellScene:
     def _box(self, name: str, parent: str, placement: np.ndarray, trim: bool) -> None:
         """A box of the cell's size, padded, centred on `placement`. trim: its face at +z of that
         frame (a face palplan lets touch at this motion's start or goal: the held box's bottom, the
-        top of a box under the gripper) set back by the clearance and 1 mm, so that the touch is no
-        collision for roboplan while every pair stays checked."""
+        top of a box under the gripper) set back by the clearance and motion.touch_overlap_max_m: the
+        touch is no collision for roboplan, every pair stays checked, and the face can go no deeper
+        into what it touches than palplan lets a touch overlap."""
         low, high = -self.box_size[2] / 2 - self.pad, self.box_size[2] / 2 + self.pad
         if trim:
-            high -= 2 * self.pad + TOUCH_GAP_M
+            high -= 2 * self.pad + self.touch_gap
         size = np.array([*(self.box_size[:2] + 2 * self.pad), high - low])
         centre = placement @ translation([0.0, 0.0, (low + high) / 2])
         self.scene.addBoxGeometry(name, parent, rc.Box(*size), centre, COLOR)
@@ -247,11 +251,13 @@ class Options:
     connect: bool  # RRT-Connect, else RRT with goal biasing
 
 
-def plan_motions(cell_scene: CellScene, plan: Plan, options: Options) -> tuple[list[rc.JointPath], float]:
-    """Paths for every motion, and the seconds spent in RRT and shortcutting (not scene edits)."""
+def plan_motions(cell_scene: CellScene, plan: Plan,
+                 options: Options) -> tuple[list[rc.JointPath], float, float]:
+    """Paths for every motion, and the wall and CPU seconds spent in RRT and shortcutting (not
+    in scene edits)."""
     scene = cell_scene.scene
     paths = []
-    spent = 0.0
+    spent = cpu = 0.0
     for index, motion in enumerate(plan.motions):
         cell_scene.set_motion(motion)
         for name, q in (("start", motion.start), ("goal", motion.goal)):
@@ -264,7 +270,7 @@ def plan_motions(cell_scene: CellScene, plan: Plan, options: Options) -> tuple[l
         shortcut_options = rc.PathShortcuttingOptions(group_name="", max_step_size=options.step,
                                                       max_iters=options.shortcut_iters, seed=options.seed)
         names = scene.getJointNames()
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.thread_time()
         scene.setRngSeed(options.seed)
         rrt = rr.RRT(scene, rrt_options)
         rrt.setRngSeed(options.seed)
@@ -272,8 +278,9 @@ def plan_motions(cell_scene: CellScene, plan: Plan, options: Options) -> tuple[l
         if options.shortcut_iters > 0:
             path = rc.PathShortcutter(scene, shortcut_options).shortcut(path)
         spent += time.perf_counter() - began
+        cpu += time.thread_time() - began_cpu
         paths.append(path)
-    return paths, spent
+    return paths, spent, cpu
 
 
 def time_paths(cell_scene: CellScene, plan: Plan, paths: list[rc.JointPath],
@@ -371,43 +378,48 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def run(args: argparse.Namespace, cell: dict, plan: Plan) -> tuple[tuple[np.ndarray, ...], list[float], list[float]]:
-    """Plan and time the motions --repeats times: the first run's samples, and every run's seconds."""
+def run(args: argparse.Namespace, cell: dict, plan: Plan) -> tuple[tuple[np.ndarray, ...], dict[str, list[float]]]:
+    """Plan and time the motions --repeats times: the first run's samples, and every run's seconds
+    (planning: wall time, planning_cpu: the thread's CPU time, toppra: wall time)."""
     options = Options(args.seed, args.step, args.connection, args.max_time, args.shortcut_iters, args.mode,
                       not args.plain_rrt)
-    planning, timing = [], []
+    planning, planning_cpu, timing = [], [], []
     first: tuple[np.ndarray, ...] | None = None
     for _ in range(max(1, args.repeats)):
         cell_scene = CellScene(args.cell, cell, plan, margin=args.margin)
-        paths, spent = plan_motions(cell_scene, plan, options)
+        paths, spent, spent_cpu = plan_motions(cell_scene, plan, options)
         trajectories, spent_timing = time_paths(cell_scene, plan, paths, options)
         planning.append(spent)
+        planning_cpu.append(spent_cpu)
         timing.append(spent_timing)
         samples = assemble(plan, trajectories)
         if first is None:
             first = samples
         elif not np.array_equal(first[0], samples[0]):
             print("note: the runs gave different trajectories; the first is written")
-    return first, planning, timing
+    return first, {"planning": planning, "planning_cpu": planning_cpu, "toppra": timing}
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     cell = tomllib.loads(args.cell.read_text())
     plan = read_plan(args.plan / "trajectory.json" if args.plan.is_dir() else args.plan, cell)
-    (q, qd, qdd, box), planning, timing = run(args, cell, plan)
+    (q, qd, qdd, box), seconds = run(args, cell, plan)
+    planning, timing = seconds["planning"], seconds["toppra"]
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "trajectory.csv"
     write_csv(csv_path, plan.period, q, qd, qdd, box)
     duration = (len(q) - 1) * plan.period
     name = cell["cell"]["name"]
     print(f"roboplan {rc.__version__} on {name}: {len(plan.motions)} motions, seed {args.seed}")
-    print(f"  planning (RRT{'-Connect' if not args.plain_rrt else ''} + shortcutting), median of {len(planning)}: "
-          f"{statistics.median(planning):.4f} s (runs {', '.join(f'{s:.4f}' for s in planning)})")
+    stages = f"RRT{'-Connect' if not args.plain_rrt else ''}{' + shortcutting' if args.shortcut_iters > 0 else ''}"
+    print(f"  planning ({stages}), median of {len(planning)}: "
+          f"{statistics.median(planning):.4f} s (runs {', '.join(f'{s:.4f}' for s in planning)}), CPU "
+          f"{statistics.median(seconds['planning_cpu']):.4f} s")
     print(f"  TOPP-RA ({args.mode}), median: {statistics.median(timing):.4f} s")
     print(f"  trajectory: {duration:.3f} s, {len(q)} samples -> {csv_path}")
     figures = {"cell": name, "roboplan": rc.__version__, "arguments": {k: str(v) for k, v in vars(args).items()},
-               "motions": len(plan.motions), "planning_s": statistics.median(planning), "planning_runs_s": planning,
+               "motions": len(plan.motions), "planning_s": statistics.median(planning), "runs_s": seconds,
                "toppra_s": statistics.median(timing), "trajectory_s": duration, "samples": len(q)}
     if not args.no_validate:
         report = validate(args.palplan.split(), csv_path, args.cell)
