@@ -71,7 +71,8 @@ def samples(plan_csv):
 @pytest.fixture(scope="module")
 def config_dir(trajectory, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("rsi-config")
-    assert run_command(["rsi-config", trajectory, "--out", out, "--listen", "192.168.1.20:49152"]) == 0
+    assert run_command(["rsi-config", trajectory, "--out", out, "--listen", "192.168.1.20:49152",
+                        "--vacuum-output", "1"]) == 0
     return out
 
 
@@ -398,25 +399,30 @@ def test_rsi_config_writes_the_controller_files(trajectory, samples, robot, tmp_
 def test_rsi_config_writes_nothing_when_a_file_cannot_be(trajectory, tmp_path, capsys):
     out = tmp_path / "controller"
     (out / "palplan_rsi.src").mkdir(parents=True)  # a folder where the program goes
-    assert run_command(["rsi-config", trajectory, "--out", out, "--listen", "10.0.0.7:49152"]) == 2
+    assert run_command(["rsi-config", trajectory, "--out", out, "--listen", "10.0.0.7:49152",
+                        "--vacuum-output", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("palplan rsi-config: error: ") and "palplan_rsi.src" in err and "\n" not in err
     assert sorted(p.name for p in out.iterdir()) == ["palplan_rsi.src"]  # nothing else, nothing staged
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
-    assert run_command(["rsi-config", trajectory, "--out", blocker / "sub", "--listen", "10.0.0.7:49152"]) == 2
+    assert run_command(["rsi-config", trajectory, "--out", blocker / "sub", "--listen", "10.0.0.7:49152",
+                        "--vacuum-output", "1"]) == 2
     assert "cannot make this folder" in capsys.readouterr().err
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     missing = tmp_path / "missing.csv"
     assert run_command(["rsi", missing, "--listen", "127.0.0.1:0"]) == 2
-    assert run_command(["rsi-config", missing, "--out", tmp_path / "out", "--listen", "10.0.0.7:49152"]) == 2
+    assert run_command(["rsi-config", missing, "--out", tmp_path / "out", "--listen", "10.0.0.7:49152",
+                        "--vacuum-output", "1"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 2 and all(str(missing) in line for line in lines)
     assert not (tmp_path / "out").exists()
     for bad in (["rsi", missing, "--listen", "nowhere"], ["rsi-config", missing, "--out", tmp_path,
-                                                         "--listen", "0.0.0.0:49152"],
+                                                         "--listen", "0.0.0.0:49152", "--vacuum-output", "1"],
+                ["rsi-config", missing, "--out", tmp_path, "--listen", "10.0.0.7:49152"],  # no vacuum output
+                ["rsi-config", missing, "--out", tmp_path, "--listen", "10.0.0.7:49152", "--vacuum-output", "4097"],
                 ["rsi", missing, "--listen", "127.0.0.1:0", "--vacuum-tag", "AK.Vacuum"],
                 ["rsi", missing, "--listen", "127.0.0.1:0", "--vacuum-tag", "DO.1"]):
         with pytest.raises(SystemExit) as exited:

@@ -38,7 +38,7 @@ from palplan.controller.krl_text import (
     program_modules,
 )
 from palplan.controller.krl_vias import DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_MM, Tolerance
-from palplan.controller.options import add_trajectory_options
+from palplan.controller.options import add_trajectory_options, add_vacuum_output_option
 from palplan.controller.source import checked_trajectory
 from palplan.exit_codes import EXIT_OK, reports_errors
 from palplan.export.atomic import files_output
@@ -46,7 +46,6 @@ from palplan.option_types import positive_number, six_positive_numbers, whole_nu
 from palplan.robot.model import RobotModel
 from palplan.trajectory.load import LoadedTrajectory
 
-MAX_OUTPUT = 4096  # the highest digital output $OUT[n] of a KR C4
 DEFAULT_APPROXIMATION_PCT = 50  # $APO.CPTP: half the machine's approximation distance
 MIN_LINES_PER_MODULE = 100  # --max-lines below this would leave no room for a motion after the preamble
 MAX_LINES_OPTION = 10**6  # --max-lines above this is a mistake, not a controller's file
@@ -92,8 +91,7 @@ def add_krl_command(subparsers: argparse._SubParsersAction) -> argparse.Argument
                     "each grasp and release; prints and writes how closely it follows the plan.")
     command.add_argument("--out", required=True, help="folder for NAME.src/.dat, its sub-modules and NAME_report.json")
     add_trajectory_options(command, "palplan trajectory JSON or CSV (a CSV needs --cell or its JSON beside it)")
-    command.add_argument("--vacuum-output", required=True, type=whole_number(1, MAX_OUTPUT), metavar="N",
-                         help=f"the digital output $OUT[N] that holds the vacuum (1-{MAX_OUTPUT})")
+    add_vacuum_output_option(command)
     command.add_argument("--name", help=f"module name, at most {MAX_NAME_CHARS} characters with its sub-modules' "
                                         f"suffix (default: {NAME_PREFIX}<cell name>)")
     command.add_argument("--tolerance-deg", type=positive_number, default=DEFAULT_TOLERANCE_DEG,

@@ -8,6 +8,16 @@ import argparse
 from collections.abc import Callable
 
 from palplan.cellfile.edits import add_set_option
+from palplan.option_types import whole_number
+
+MAX_DIGITAL_OUTPUT = 4096  # the highest digital output $OUT[n] of a KR C4
+
+
+def add_vacuum_output_option(command: argparse.ArgumentParser) -> None:
+    """--vacuum-output N, required: the controller's $OUT the vacuum is on (no default: a wrong
+    one would switch another device's output)."""
+    command.add_argument("--vacuum-output", required=True, type=whole_number(1, MAX_DIGITAL_OUTPUT), metavar="N",
+                         help=f"the digital output $OUT[N] that holds the vacuum (1-{MAX_DIGITAL_OUTPUT})")
 
 
 def add_trajectory_options(command: argparse.ArgumentParser, trajectory_help: str) -> None:

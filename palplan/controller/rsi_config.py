@@ -15,22 +15,20 @@ from pathlib import Path
 import numpy as np
 
 from palplan import __version__
-from palplan.controller.options import run_alone
+from palplan.controller.options import add_vacuum_output_option, run_alone
 from palplan.controller.rsi_args import add_layout_options, add_rsi_trajectory_options, controller_address, layout
 from palplan.controller.rsi_files import ControllerFiles, ethernet_config, krl_program, rsi_context
 from palplan.controller.rsi_stream import RSI_CYCLE_S
 from palplan.controller.rsi_xml import AXES
 from palplan.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, reports_errors
 from palplan.export.atomic import files_output
-from palplan.option_types import non_negative_number, positive_whole_number, whole_number
+from palplan.option_types import non_negative_number, positive_whole_number
 
 PROGRAM = "palplan rsi-config"  # what its lines on stderr begin with
 MS_PER_S = 1000.0  # for showing seconds in milliseconds
 DEFAULT_NAME = "palplan_rsi"  # the program's and the context's name
 DEFAULT_MARGIN_DEG = 5.0  # deg: AxisCorr's limits this far beyond the trajectory's range (within the joints')
 DEFAULT_TIMEOUT_CYCLES = 100  # answers missing in a row that stop RSI, as both drivers' contexts
-DEFAULT_VACUUM_OUTPUT = 1  # the controller's $OUT the vacuum is on
-MAX_OUTPUT_INDEX = 8192  # the highest $OUT Map2DigOut can set
 KRL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,23}\Z")  # a KRL name: 24 characters at most
 CONTROLLER_FOLDERS = {  # where each file goes on the controller
     "context": r"C:\KRC\ROBOTER\Config\User\Common\SensorInterface",
@@ -93,9 +91,7 @@ def define_rsi_config_command(command: argparse.ArgumentParser) -> None:
     command.add_argument("--margin-deg", type=non_negative_number, default=DEFAULT_MARGIN_DEG,
                          help="AxisCorr's limits this far beyond the trajectory's range of corrections, never "
                               f"beyond the joints' limits (default: {DEFAULT_MARGIN_DEG} deg)")
-    command.add_argument("--vacuum-output", type=whole_number(1, MAX_OUTPUT_INDEX), default=DEFAULT_VACUUM_OUTPUT,
-                         metavar="N",
-                         help=f"the controller's $OUT[N] the vacuum is on (default: {DEFAULT_VACUUM_OUTPUT})")
+    add_vacuum_output_option(command)
     command.add_argument("--timeout-cycles", type=positive_whole_number, default=DEFAULT_TIMEOUT_CYCLES, metavar="N",
                          help="answers missing in a row that stop RSI, the Ethernet object's Timeout (default: "
                               f"{DEFAULT_TIMEOUT_CYCLES})")
