@@ -183,13 +183,20 @@ def plan(cell_path: str, pallets: int = 1,
                            cell.motion.dwell)
     if on_assembled is not None:
         on_assembled(cell, robot, tasks, trajectory)
+    checks = _checked(watch, robot, cell, trajectory, "trajectory")
+    return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=motions, trajectory=trajectory,
+                      checks=checks, stage_seconds=watch.seconds, laws=timed)
+
+
+def _checked(watch: _Stopwatch, robot: RobotModel, cell: Cell, trajectory: Trajectory, what: str
+             ) -> list[CheckResult]:
+    """Every check of the planned trajectory; PlanningError naming those it fails."""
     checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
     failed = [c for c in checks if not c.ok]
     if failed:
         detail = "\n".join("  " + c.line() for c in failed)
-        raise PlanningError(f"{cell.path}: the planned trajectory fails its own checks:\n{detail}")
-    return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=motions, trajectory=trajectory,
-                      checks=checks, stage_seconds=watch.seconds, laws=timed)
+        raise PlanningError(f"{cell.path}: the planned {what} fails its own checks:\n{detail}")
+    return checks
 
 
 def _plan_shift(cell: Cell, robot: RobotModel, watch: _Stopwatch,
@@ -210,10 +217,6 @@ def _plan_shift(cell: Cell, robot: RobotModel, watch: _Stopwatch,
     trajectory, tasks = watch.run("assembly", shift_trajectory, cell, shift, laws, timeline)
     if on_assembled is not None:
         on_assembled(cell, robot, tasks, trajectory)
-    checks = watch.run("validation", check_trajectory, robot, cell, trajectory)
-    failed = [c for c in checks if not c.ok]
-    if failed:
-        detail = "\n".join("  " + c.line() for c in failed)
-        raise PlanningError(f"{cell.path}: the planned shift fails its own checks:\n{detail}")
+    checks = _checked(watch, robot, cell, trajectory, "shift")
     return PlanResult(cell=cell, robot=robot, tasks=tasks, motions=shift.motions, trajectory=trajectory,
                       checks=checks, stage_seconds=watch.seconds, laws=laws, shift=shift_result(shift, timeline))
