@@ -125,8 +125,8 @@ def test_a_full_queue_delays_arrivals_and_the_report_says_so():
     timeline = schedule(_rules(arrivals, queue_max=2, slot_layers=(0, 0, 1, 1, 2, 2)), _cycle(per_pallet=6))
     delayed = [b for b in timeline.boxes if b.delay_s > 0]
     assert delayed
-    for box in delayed:  # it joins the belt when the box two ahead of it is taken
-        assert box.arrival_s == pytest.approx(timeline.boxes[box.index - 2].grasp_s)
+    for box in delayed:  # it joins the belt when the box two ahead of it is released: the belt advances
+        assert box.arrival_s == pytest.approx(timeline.boxes[box.index - 2].release_s)
     assert max(step.boxes for step in timeline.queue) == 2
     report = production_report(timeline)
     assert report["queue"]["arrivals_delayed"] == len(delayed)

@@ -90,12 +90,12 @@ def test_no_grasp_before_its_box_arrives_at_the_scenarios_times(planned):
     assert isinstance(arrivals, RateArrivals)
     boxes = record["boxes"]
     late = np.random.default_rng(arrivals.seed).uniform(0.0, arrivals.jitter_s, len(boxes))
-    grasps = [b["grasp_s"] for b in boxes]
+    releases = [b["release_s"] for b in boxes]
     for k, box in enumerate(boxes):
         due = k * 60.0 / arrivals.rate_per_min + late[k]
         assert math.isclose(box["due_s"], due, abs_tol=1e-6)
-        ahead = k - result.cell.production.queue_max
-        room = grasps[ahead] if ahead >= 0 and grasps[ahead] is not None else 0.0
+        ahead = k - result.cell.production.queue_max  # the belt advances as that box is released
+        room = releases[ahead] if ahead >= 0 and releases[ahead] is not None else 0.0
         if box["arrival_s"] is not None:
             assert math.isclose(box["arrival_s"], max(due, room), abs_tol=1e-6)
         if box["grasp_s"] is not None:
@@ -171,10 +171,13 @@ def test_the_shift_validates_and_a_grasp_moved_before_its_arrival_fails(planned,
     assert "FAIL  shift: grasp after arrival" in out
 
 
-def test_a_sample_pushed_into_a_station_during_its_swap_fails(planned, tmp_path, capsys):
+@pytest.mark.parametrize("swap_index, into_s", [(0, None), (1, 0.2)])
+def test_a_sample_pushed_into_a_station_during_its_swap_fails(planned, tmp_path, capsys, swap_index, into_s):
+    """Samples over the station being exchanged: in the middle of its swap, or just after it
+    began (at station 2, as the robot comes back from the ready pose)."""
     result, folder = planned
     record = json.loads((folder / "trajectory.json").read_text())
-    swap = record["production"]["swaps"][0]
+    swap = record["production"]["swaps"][swap_index]
     station = swap["station"]
     # a configuration over that station: the robot at one of its releases
     release = next(e for e in record["events"] if e["kind"] == "release"
@@ -182,8 +185,8 @@ def test_a_sample_pushed_into_a_station_during_its_swap_fails(planned, tmp_path,
     rows = _rows(folder / "trajectory.csv")
     period = result.cell.motion.sample_period
     over = rows[round(release["time_s"] / period)][1:7]
-    middle = round((swap["start_s"] + swap["end_s"]) / 2.0 / period)
-    for k in range(middle, middle + 5):
+    at = swap["start_s"] + into_s if into_s is not None else (swap["start_s"] + swap["end_s"]) / 2.0
+    for k in range(round(at / period), round(at / period) + 5):
         rows[k][1:7] = over
     path = tmp_path / "pushed.csv"
     _write(path, folder / "trajectory.csv", rows)
@@ -191,6 +194,27 @@ def test_a_sample_pushed_into_a_station_during_its_swap_fails(planned, tmp_path,
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if "shift: stations closed during swaps" in x)
     assert "FAIL" in line and "keep_out_" in line
+
+
+def test_a_shift_of_a_duration_plans_with_a_swap_running_at_its_end(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", str(CELL), "--set", "production.shift_s=60", "--out", str(out), "--quiet"]) == 0
+    folder = out / "shift"
+    record = json.loads((folder / "trajectory.json").read_text())
+    span = record["production"]["report"]["span_s"]
+    assert span >= 60.0 and any(s["end_s"] > span for s in record["production"]["swaps"])
+    capsys.readouterr()
+    assert main(["validate", str(folder / "trajectory.csv"), "--cell", str(CELL),
+                 "--set", "production.shift_s=60"]) == 0
+    # cut short, at rest at the ready pose: not the whole shift
+    rows = _rows(folder / "trajectory.csv")
+    wait = next(e for e in record["production"]["events"] if e["kind"] == "wait" and 30.0 < e["t"] < 55.0)
+    cut = rows[:round(wait["t"] / 0.004) + 2]
+    path = tmp_path / "cut.csv"
+    _write(path, folder / "trajectory.csv", cut)
+    capsys.readouterr()
+    assert main(["validate", str(path), "--cell", str(CELL), "--set", "production.shift_s=60"]) == 1
+    assert "FAIL  shift: whole and accounted for" in capsys.readouterr().out
 
 
 def _write(path: Path, original: Path, rows: list[list[float]]) -> None:

@@ -38,9 +38,9 @@ REPLACES = {
 _SIZE_TOLERANCE_M = 1e-9  # two sizes this near are the same
 _OVERLAP_TOLERANCE_M = 1e-9  # volumes reaching no deeper into each other than this only touch
 _STATION_TURNS_DEG = (0.0, 180.0)  # a station's pattern as the first's, or turned half a turn
-# the ready pose's tool this far above its pose at the grasp, unless the file says: above the
-# spec's approach line, clear of a box arriving under it and a short move from the line's top
-DEFAULT_READY_ABOVE_PICK_M = 0.15
+# the ready pose's tool this far above the approach line's top, unless the file says: clear of a
+# box arriving under it and a short move from the line's top
+DEFAULT_READY_ABOVE_LINE_M = 0.05
 
 
 def read_production(reader: TomlReader, obstacles: tuple[Obstacle, ...], box: BoxSpec, pick: PickSpec,
@@ -176,8 +176,7 @@ def _ready_height(reader: TomlReader, motion: MotionRules) -> float:
     top, so that the ready pose is a rest of its own."""
     field = f"{_TABLE}.ready_above_pick_m"
     if not reader.has(field):
-        return DEFAULT_READY_ABOVE_PICK_M if DEFAULT_READY_ABOVE_PICK_M > motion.approach_length else \
-            2.0 * motion.approach_length
+        return motion.approach_length + DEFAULT_READY_ABOVE_LINE_M
     height = reader.number(field, positive=True, max_value=MAX_CELL_EXTENT_M)
     if height <= motion.approach_length:
         raise reader.fail(field, f"{height:g} m is not above the approach line's top (motion.approach_length_m = "

@@ -139,11 +139,12 @@ class SceneChecker:
 
 
 def _bounding_radius(kind: str, size: np.ndarray, inflate: float) -> float:
-    """The radius of a sphere about a primitive's centre holding it, inflated by `inflate`."""
+    """The radius of a sphere about a primitive's centre holding it grown by `inflate` on every
+    side (as fcl_geometry grows it)."""
     if kind == "box":
-        return float(np.linalg.norm(size)) / 2.0 + inflate
+        return float(np.linalg.norm(np.asarray(size) + 2.0 * inflate)) / 2.0
     if kind == "cylinder":
-        return float(math.hypot(size[0], size[2] / 2.0)) + inflate
+        return float(math.hypot(size[0] + inflate, size[2] / 2.0 + inflate))
     return float(size[0]) + inflate
 
 

@@ -287,8 +287,9 @@ def _write_motion(context: Context, traj: Trajectory, cell: Cell, robot: RobotMo
         event_at.setdefault(int(round(event.time / traj.period)), []).append(event)
     shift_at: dict[int, list[str]] = {}  # a shift's own events: arrivals, waits and their cause, swaps
     for shift_event in shift_events(traj.timeline) if traj.timeline is not None else ():
-        if shift_event["kind"] not in ("grasp", "release"):
-            shift_at.setdefault(int(round(shift_event["t"] / traj.period)), []).append(shift_event["text"])
+        at = int(round(shift_event["t"] / traj.period))
+        if shift_event["kind"] not in ("grasp", "release") and at < len(traj.times):  # a swap may end after
+            shift_at.setdefault(at, []).append(shift_event["text"])
     wait_at = ({} if traj.timeline is not None else
                dict(rest_stretches(traj.positions, traj.period, WAIT_SPEED_RAD_S, WAIT_MINIMUM_S)))
     limit_step = int(round(LIMITS_PERIOD_S / traj.period))

@@ -63,7 +63,8 @@ def shift_box_snapshots(timeline: Timeline, queue_centers_m: np.ndarray, pick_po
     """Whenever a box arrives, is grasped or released, or a pallet is taken away: (time, [(box,
     where, frame, pose in that frame)]) for every box in view: on the belt (the first at the pick,
     the others behind it in the queue's places), held (in the tool frame), on a station's pallet
-    until that pallet's swap begins. place_poses: per box of the shift, its pose on its slot."""
+    until that pallet's swap begins. place_poses: per box of the shift, its pose on its slot.
+    While a box is carried the others wait from the first place behind the pick on."""
     # what changes when, in the order it is applied at one time: swaps, releases, grasps, arrivals
     changes: list[tuple[float, int, int]] = [(0.0, -1, -1)]
     for b in timeline.boxes:
@@ -92,7 +93,9 @@ def shift_box_snapshots(timeline: Timeline, queue_centers_m: np.ndarray, pick_po
         if k + 1 < len(changes) and changes[k + 1][0] == time_s:
             continue  # the next change is at the same time: one snapshot of both
         seen: list[tuple[int, str, str, np.ndarray]] = []
-        for place, box in enumerate(belt[:len(queue_centers_m)]):
+        # the pick's place stays empty while its box is carried: the belt advances at the release
+        first = 0 if held is None else 1
+        for place, box in enumerate(belt[:len(queue_centers_m) - first], start=first):
             pose = pick_pose.copy()
             pose[:3, 3] = queue_centers_m[place]
             seen.append((box, "conveyor", world, pose))

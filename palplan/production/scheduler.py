@@ -13,7 +13,8 @@ at the ready pose), never on what will come:
 - a pallet full: its station's swap begins once the robot has left it (its motion from the last
   release, and any slip sheet, over) and lasts `swap_s`; with two or more stations the robot
   goes on at the next one meanwhile, with one it waits the swap out;
-- the belt holds `queue_max` boxes: a box due while it is full joins when a box is taken.
+- the belt holds `queue_max` boxes: a box due while it is full joins when the belt advances,
+  once the box taken from the pick is released (the pick's place stays empty while it is carried).
 
 A trajectory's shift starts at home and ends there: the first span is the move to the ready
 pose, the last the move back (CycleTimes.home_to_ready_s, ready_to_home_s).
@@ -96,17 +97,20 @@ class _Run:
 
     def arrival_s(self, box: int) -> float:
         """When box `box` joins the belt (inf: not in the shift), once every box before it is taken:
-        when it is due, or when the box queue_max ahead of it is taken and makes room."""
+        when it is due, or when the belt last made room for it: the box queue_max ahead of it
+        released (the belt advances once the carried box is away from the pick)."""
         due = self.rules.arrivals_s[box]
         ahead = box - self.rules.queue_max
-        joins = max(due, self.grasps[ahead]) if ahead >= 0 else due
+        joins = max(due, self.releases[ahead]) if ahead >= 0 else due
         return joins if joins <= self.last_take_s else math.inf
 
     def on_clock(self, time_s: float) -> float:
+        """The first tick of the clock at or after time_s; a time a rounding error past a tick is
+        kept as it is (never earlier than asked: a box is not taken before it is due)."""
         period = self.cycle.sample_period_s
         if period <= 0 or not math.isfinite(time_s):
             return time_s
-        return math.ceil(time_s / period - _CLOCK_TOLERANCE) * period
+        return max(time_s, math.ceil(time_s / period - _CLOCK_TOLERANCE) * period)
 
     # the robot's spans
     def span(self, kind: str, what: str, duration_s: float, box: int | None = None, station: int | None = None,
@@ -202,7 +206,7 @@ class _Run:
                 joins = self.arrivals[box]
             else:
                 ahead = box - self.rules.queue_max
-                joins = due if ahead < 0 else self.grasps[ahead] if ahead < len(self.grasps) else math.inf
+                joins = due if ahead < 0 else self.releases[ahead] if ahead < len(self.releases) else math.inf
                 joins = max(due, joins)
             arrival = joins if joins <= infeed_end else None
             records.append(BoxRecord(

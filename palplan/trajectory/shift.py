@@ -92,9 +92,9 @@ class _Walk:
                                 f"its motion ({motion.label}) {count * self.period:.6f} s")
         box = span.box if span.what == CARRY else None
         first = self.samples - 1
-        for kind, t0, t1 in law.spans:
-            k0 = int(np.floor(t0 / self.period + 1e-9))
-            k1 = count if kind == law.spans[-1][0] else min(count, int(np.ceil(t1 / self.period - 1e-9)))
+        for part, (kind, t0, t1) in enumerate(law.spans):  # widened to the samples that bracket it
+            k0 = int(np.floor(t0 / self.period + _ON_CLOCK))
+            k1 = count if part == len(law.spans) - 1 else min(count, int(np.ceil(t1 / self.period - _ON_CLOCK)))
             scene = self.scene(motion.scenes[kind], box)
             self.segments.append(Segment(kind, (first + k0) * self.period, (first + k1) * self.period,
                                          self.held, index, scene))

@@ -241,10 +241,10 @@ def _all_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[Box
     poses = tool_poses(robot, traj.positions) if poses is None else poses
     period = cell.motion.sample_period
     # a shift's boxes are those it grasps (the tasks run on: the next box waits at the pick)
-    placed = tasks if cell.production is None else tasks[:int(np.max(traj.box, initial=-1)) + 1]
+    grasped = tasks if cell.production is None else tasks[:int(np.max(traj.box, initial=-1)) + 1]
     return (joint_limit_checks(robot, traj, period) + derivative_agreement_checks(robot, traj, stored_derivatives,
                                                                                   period)
-            + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, placed)
+            + held_quality_checks(robot, cell, traj, poses) + task_checks(robot, cell, traj, grasped)
             + vertical_line_checks(robot, cell, traj, poses) + [clearance_check(robot, cell, traj, tasks),
                                                                  touch_check(robot, cell, traj, tasks)]
-            + shift_checks(robot, cell, traj, tasks, REST_TOLERANCE_RAD_S))
+            + shift_checks(robot, cell, traj, tasks))

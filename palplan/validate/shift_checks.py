@@ -12,44 +12,47 @@ layer's slip sheet), and lasts swap_s: the scheduler's rule, read from the sampl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import fcl
 import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, boxes_per_pallet
 from palplan.cellfile.schema import Cell
-from palplan.collision.world import CollisionWorld, Scene, keep_outs
+from palplan.collision.world import CollisionWorld, Scene, box_in_tool_frame, keep_outs
 from palplan.production.rules import shift_arrivals
+from palplan.robot.kinematics import tool_positions
 from palplan.robot.model import RobotModel
 from palplan.types import Trajectory
 from palplan.validate.result import CheckResult, sample_index
 
 TIME_TOLERANCE_S = 1e-6  # two times this near are the same
 _REQUEST = fcl.CollisionRequest()
-_SEARCH_STRETCH = 4096  # samples searched at a time for the next rest or motion
+_SEARCH_STRETCH = 4096  # samples searched at a time for the ready pose
+READY_TOLERANCE_M = 1e-5  # the tool this near the ready point is there (the IK's tolerance is a tenth of it)
+HOME_TOLERANCE_RAD = 1e-6  # a shift's last sample this near home is there
 
 
-def shift_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
-                 rest_tolerance: float) -> list[CheckResult]:
+def shift_checks(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask]) -> list[CheckResult]:
     """The shift's checks; none for a cell without a production scenario."""
     if cell.production is None:
         return []
     grasps = {e.box: e.time for e in traj.events if e.kind == "grasp"}
     releases = {e.box: e.time for e in traj.events if e.kind == "release"}
     dues = shift_arrivals(cell.production, boxes_per_pallet(cell))
-    arrivals = arrival_times(dues, grasps, cell.production.queue_max)
+    arrivals = arrival_times(dues, releases, cell.production.queue_max)
     return [_arrival_check(grasps, arrivals),
-            _exchange_check(robot, cell, traj, tasks, releases, rest_tolerance),
-            _accounted_check(cell, traj, grasps, releases, arrivals)]
+            _exchange_check(robot, cell, traj, tasks, releases),
+            _whole_check(robot, cell, traj, grasps, releases, arrivals)]
 
 
-def arrival_times(dues: tuple[float, ...], grasps: dict[int, float], queue_max: int) -> list[float]:
-    """Each due box's arrival: when due, or when the box queue_max ahead of it is grasped (inf if
-    that box never is)."""
+def arrival_times(dues: tuple[float, ...], releases: dict[int, float], queue_max: int) -> list[float]:
+    """Each due box's arrival: when due, or when the belt advances for it, as the box queue_max
+    ahead of it is released (inf if that box never is)."""
     out = []
     for box, due in enumerate(dues):
         ahead = box - queue_max
-        room = 0.0 if ahead < 0 else grasps.get(ahead, math.inf)
+        room = 0.0 if ahead < 0 else releases.get(ahead, math.inf)
         out.append(max(due, room))
     return out
 
@@ -67,36 +70,57 @@ def _arrival_check(grasps: dict[int, float], arrivals: list[float]) -> CheckResu
                        "each grasp's time less its box's arrival (the scenario's, delayed by a full belt)")
 
 
-def exchange_windows(cell: Cell, traj: Trajectory, tasks: list[BoxTask], releases: dict[int, float],
-                     rest_tolerance: float) -> list[tuple[int, int, float, float]]:
-    """(station, pallet, start s, end s) of every swap the samples imply: each full pallet whose
-    last release the robot leaves, from its next rest (plus the layer's slip sheet) for swap_s."""
+def exchange_windows(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
+                     releases: dict[int, float], inside: Callable[[int, np.ndarray, bool], bool]
+                     ) -> list[tuple[int, int, float, float]]:
+    """(station, pallet, start s, end s) of every swap the samples imply, the scheduler's rule
+    read from them: a full pallet's swap begins once the robot's motion away from its last
+    release is over (at the ready pose or the next grasp, then the layer's slip sheet) and lasts
+    swap_s; none after the shift's last pallet, or once the shift's time is up. The window opens
+    as the robot leaves the station's keep-out: from then on it must stay out until the end.
+    inside(station, q, held): whether the robot at q is inside the station's keep-out."""
+    production = cell.production
     per_pallet = boxes_per_pallet(cell)
     period = cell.motion.sample_period
-    still = np.max(np.abs(np.diff(traj.positions, axis=0)), axis=1) / period <= rest_tolerance
+    grasp_samples = np.flatnonzero(np.diff(traj.box) != 0) + 1  # where the box column changes
+    ready = _ready_point(robot, cell, tasks)
+    tips = None
     end_s = float(traj.times[-1])
     windows = []
     for pallet in range(len(tasks) // per_pallet):
         last = (pallet + 1) * per_pallet - 1
-        if last not in releases:
+        if last not in releases or (production.shift_pallets is not None and pallet >= production.shift_pallets - 1):
             break
-        away = _first(still, sample_index(traj.times, releases[last]), False)  # the dwell over
-        rest = _first(still, away, True) if away is not None else None  # at rest again, out of the station
-        if rest is None:
+        station = tasks[last].station
+        k = sample_index(traj.times, releases[last])
+        leave = next((j for j in range(k, len(traj.times)) if not inside(station, traj.positions[j], False)), None)
+        if leave is None:
             continue
-        start = float(traj.times[rest]) + cell.production.sheet_s[tasks[last].layer]
-        if start >= end_s:
-            continue
-        windows.append((tasks[last].station, pallet, start, min(end_s, start + cell.production.swap_s)))
+        if tips is None:
+            tips = tool_positions(robot, traj.positions)
+        after = grasp_samples[grasp_samples > leave]
+        near = _first_near(tips, ready, leave, READY_TOLERANCE_M)
+        arrive = min(int(after[0]) if len(after) else len(traj.times) - 1, near if near is not None else len(tips))
+        sheet = production.sheet_s[tasks[last].layer]
+        start = float(traj.times[arrive]) + math.ceil(sheet / period - TIME_TOLERANCE_S / period) * period
+        if production.shift_s is not None and start >= production.shift_s:
+            continue  # the shift is over: no swap begun
+        windows.append((station, pallet, float(traj.times[leave]), min(end_s, start + production.swap_s)))
     return windows
 
 
-def _first(mask: np.ndarray, start: int, value: bool) -> int | None:
-    """The first index from `start` where mask is `value`, searched a stretch at a time."""
+def _ready_point(robot: RobotModel, cell: Cell, tasks: list[BoxTask]) -> np.ndarray:
+    """Where the tool stands at the ready pose: production.ready_above_pick_m over its grasp."""
+    grasp_tool = tasks[0].pick_pose @ np.linalg.inv(box_in_tool_frame(cell))
+    return grasp_tool[:3, 3] + np.array([0.0, 0.0, cell.production.ready_above_pick_m])
+
+
+def _first_near(points: np.ndarray, target: np.ndarray, start: int, tolerance: float) -> int | None:
+    """The first index from `start` whose point is within `tolerance` of target, a stretch at a time."""
     index = start
-    while index < len(mask):
-        part = mask[index:index + _SEARCH_STRETCH]
-        found = np.flatnonzero(part == value)
+    while index < len(points):
+        part = np.linalg.norm(points[index:index + _SEARCH_STRETCH] - target, axis=1) <= tolerance
+        found = np.flatnonzero(part)
         if len(found):
             return index + int(found[0])
         index += _SEARCH_STRETCH
@@ -104,32 +128,33 @@ def _first(mask: np.ndarray, start: int, value: bool) -> int | None:
 
 
 def _exchange_check(robot: RobotModel, cell: Cell, traj: Trajectory, tasks: list[BoxTask],
-                    releases: dict[int, float], rest_tolerance: float) -> CheckResult:
+                    releases: dict[int, float]) -> CheckResult:
     """No sample in a station's keep-out during its swap (robot links, gripper, held box)."""
     world = CollisionWorld(cell, robot, 0.0)
     volumes = keep_outs(cell)
-    inside = 0
-    where = "-"
-    checked: dict[tuple[int, bytes, bool], bool] = {}
-    windows = exchange_windows(cell, traj, tasks, releases, rest_tolerance)
+    objects = [world.shift_object(v) for v in volumes]
+    checked: dict[tuple[int, bytes, bool], bool] = {}  # a wait, a repeated motion: each state once
+
+    def inside(station: int, q: np.ndarray, held: bool) -> bool:
+        key = (station, q.tobytes(), held)
+        if key not in checked:
+            checked[key] = _in_volume(world, q, held, objects[station])
+        return checked[key]
+
+    count, where = 0, "-"
+    windows = exchange_windows(robot, cell, traj, tasks, releases, inside)
     for station, pallet, start, end in windows:
-        volume = world.shift_object(volumes[station])
         k0, k1 = sample_index(traj.times, start), sample_index(traj.times, end)
         states = np.column_stack([traj.positions[k0:k1 + 1], traj.box[k0:k1 + 1] >= 0])
-        unique, back = np.unique(states, axis=0, return_inverse=True)  # a wait, a repeated motion: once
-        hits = np.zeros(len(unique), dtype=bool)
-        for row, state in enumerate(unique):
-            key = (station, state.tobytes())
-            if key not in checked:
-                checked[key] = _in_volume(world, state[:-1], bool(state[-1]), volume)
-            hits[row] = checked[key]
+        unique, back = np.unique(states, axis=0, return_inverse=True)
+        hits = np.array([inside(station, np.ascontiguousarray(state[:-1]), bool(state[-1])) for state in unique])
         found = np.flatnonzero(hits[back.reshape(-1)])
-        inside += len(found)
+        count += len(found)
         if len(found) and where == "-":
             k = k0 + int(found[0])
             where = (f"t={traj.times[k]:.3f} s, inside {volumes[station].name} (station {station + 1}, "
                      f"pallet {pallet + 1} being exchanged {start:.3f}-{end:.3f} s)")
-    return CheckResult("shift: stations closed during swaps", inside == 0, float(inside), 0.0, "samples", where,
+    return CheckResult("shift: stations closed during swaps", count == 0, float(count), 0.0, "samples", where,
                        f"{len(windows)} swaps: no sample of robot, tool or held box in the station's keep-out")
 
 
@@ -140,24 +165,33 @@ def _in_volume(world: CollisionWorld, q: np.ndarray, held: bool, volume: fcl.Col
                for _, obj in world.bodies[name])
 
 
-def _accounted_check(cell: Cell, traj: Trajectory, grasps: dict[int, float], releases: dict[int, float],
-                     arrivals: list[float]) -> CheckResult:
-    """Every box that arrived by the end is placed or still on the belt, within queue_max; a
-    shift of pallets places them all."""
+def _whole_check(robot: RobotModel, cell: Cell, traj: Trajectory, grasps: dict[int, float],
+                 releases: dict[int, float], arrivals: list[float]) -> CheckResult:
+    """The whole shift: it ends at home, at rest, holding nothing; a shift of pallets places all
+    of theirs, a shift of a duration runs at least that long; every box that arrived is placed
+    or still on the belt (reported)."""
+    production = cell.production
     end_s = float(traj.times[-1])
-    arrived = sum(1 for t in arrivals if t <= end_s + TIME_TOLERANCE_S)
-    placed = sum(1 for box in releases if box in grasps)
-    on_belt = arrived - len(grasps)
     problems = []
     held_at_end = [box for box in grasps if box not in releases]
     if held_at_end:
         problems.append(f"box {held_at_end[0] + 1} is held at the end")
-    if not 0 <= on_belt <= cell.production.queue_max:
-        problems.append(f"{arrived} boxes arrived, {len(grasps)} grasped: {on_belt} on a belt of "
-                        f"{cell.production.queue_max}")
-    wanted = cell.production.shift_pallets
-    if wanted is not None and placed != wanted * boxes_per_pallet(cell):
-        problems.append(f"{placed} boxes placed, the shift's {wanted} pallets take {wanted * boxes_per_pallet(cell)}")
-    return CheckResult("shift: boxes accounted for", not problems, float(len(problems)), 0.0, "issues",
-                       "; ".join(problems) or f"{arrived} arrived: {placed} placed, {on_belt} left on the belt",
-                       "every box arrived placed or on the belt at the end")
+    home_error = float(np.max(np.abs(traj.positions[-1] - cell.robot.home)))
+    period = cell.motion.sample_period
+    speed = float(np.max(np.abs(traj.positions[-1] - traj.positions[-2]))) / period
+    # a jerk-limited stop's last interval: at most j h^2 / 6 of speed
+    stopping = float(np.max(robot.jerk_limit)) * period ** 2 / 6.0
+    if home_error > HOME_TOLERANCE_RAD or speed > stopping:
+        problems.append(f"the shift ends {home_error:.2e} rad from home (robot.home_deg), moving at {speed:.2e} rad/s")
+    placed = sum(1 for box in releases if box in grasps)
+    if production.shift_pallets is not None:
+        wanted = production.shift_pallets * boxes_per_pallet(cell)
+        if placed != wanted:
+            problems.append(f"{placed} boxes placed, the shift's {production.shift_pallets} pallets take {wanted}")
+    elif end_s < production.shift_s - TIME_TOLERANCE_S:
+        problems.append(f"the trajectory ends at {end_s:.3f} s, before the shift's end (production.shift_s = "
+                        f"{production.shift_s:g} s)")
+    arrived = sum(1 for t in arrivals if t <= end_s + TIME_TOLERANCE_S)
+    return CheckResult("shift: whole and accounted for", not problems, float(len(problems)), 0.0, "issues",
+                       "; ".join(problems) or f"{arrived} arrived: {placed} placed, {arrived - len(grasps)} left "
+                       "on the belt", "ends at home at rest; every pallet of the shift, or all of its time")
