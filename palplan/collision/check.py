@@ -18,24 +18,39 @@ _DIST_REQUEST = fcl.DistanceRequest(enable_signed_distance=True)
 Cylinder = tuple[np.ndarray, float]  # a cylinder primitive's size (radius, radius, length) and its inflation
 
 
+Shape = tuple[str, np.ndarray, float]  # a primitive's kind, its size (as fcl_geometry takes it) and its inflation
+
+
 def pair_distance(first: fcl.CollisionObject, second: fcl.CollisionObject,
-                  cylinders: tuple[Cylinder, Cylinder] | None = None) -> float:
+                  cylinders: tuple[Cylinder, Cylinder] | None = None,
+                  shapes: tuple[Shape, Shape] | None = None) -> float:
     """Signed distance of two placed objects; `cylinders` when both are. FCL's (GJK, libccd) can
     read two cylinders millimetres too far apart where they lie nearly parallel, so for two
     cylinders coal's distance is a second opinion and the lesser counts; FCL's other pairs agree
-    with coal's."""
+    with coal's. With `shapes`, two objects that overlap are measured by coal alone: libccd's
+    penetration depth aborts the process on some nearly coincident boxes."""
+    if shapes is not None and fcl.collide(first, second, _REQUEST, fcl.CollisionResult()):
+        return float(coal.distance(*_coal_shape(first, shapes[0]), *_coal_shape(second, shapes[1]),
+                                   coal.DistanceRequest(), coal.DistanceResult()))
     distance = float(fcl.distance(first, second, _DIST_REQUEST, fcl.DistanceResult()))
     if distance <= 0.0 or cylinders is None:
         return distance
-
-    def shape(obj: fcl.CollisionObject, cylinder: Cylinder):  # inflated as fcl_geometry does it
-        (size, grown) = cylinder
-        return coal.Cylinder(size[0] + grown, size[2] + 2.0 * grown), coal.Transform3s(obj.getRotation(),
-                                                                                      obj.getTranslation())
-
-    second_opinion = coal.distance(*shape(first, cylinders[0]), *shape(second, cylinders[1]),
+    second_opinion = coal.distance(*_coal_shape(first, ("cylinder", *cylinders[0])),
+                                   *_coal_shape(second, ("cylinder", *cylinders[1])),
                                    coal.DistanceRequest(), coal.DistanceResult())
     return min(distance, float(second_opinion))
+
+
+def _coal_shape(obj: fcl.CollisionObject, shape: Shape) -> tuple:
+    """coal's geometry and placement of a placed fcl object, inflated as fcl_geometry does it."""
+    kind, size, grown = shape
+    if kind == "box":
+        geometry = coal.Box(*(np.asarray(size, dtype=float) + 2.0 * grown))
+    elif kind == "cylinder":
+        geometry = coal.Cylinder(float(size[0]) + grown, float(size[2]) + 2.0 * grown)
+    else:
+        geometry = coal.Sphere(float(size[0]) + grown)
+    return geometry, coal.Transform3s(obj.getRotation(), obj.getTranslation())
 
 
 class SceneChecker:
@@ -71,8 +86,9 @@ class SceneChecker:
         # each obstacle's bounding sphere radius (about its centre): a lower bound on distances
         sizes = {o.name: (o.shape, np.asarray(o.size, dtype=float)) for o in world.cell.obstacles}
         sizes |= {o.name: ("box", o.size) for o in scene_shift_obstacles(world.cell, scene)}
-        self.obstacle_radius = {name: _bounding_radius(*sizes.get(name, ("box", world.cell.box.size)), 0.0)
-                                for name in self.obstacles}
+        self.obstacle_shape: dict[str, Shape] = {name: (*sizes.get(name, ("box", world.cell.box.size)), 0.0)
+                                                 for name in self.obstacles}
+        self.obstacle_radius = {name: _bounding_radius(*shape) for name, shape in self.obstacle_shape.items()}
         self._pairs: _PairBounds | None = None
 
     def valid(self, q: np.ndarray) -> bool:
@@ -108,7 +124,8 @@ class SceneChecker:
             if bounds[k] > best[0]:
                 break
             first, second, both = pairs.names[k][0], pairs.names[k][1], pairs.cylinders[k]
-            distance = pair_distance(pairs.objects[pairs.first[k]], pairs.objects[pairs.second[k]], both)
+            distance = pair_distance(pairs.objects[pairs.first[k]], pairs.objects[pairs.second[k]], both,
+                                     pairs.shapes[k])
             if distance < best[0]:
                 best = (distance, first, second)
         return best[1], best[2], best[0]
@@ -128,13 +145,15 @@ class SceneChecker:
                         continue
                     both = ((prim.size, inflate), (self.cylinders[obstacle_name], 0.0)) if (
                         prim.kind == "cylinder" and obstacle_name in self.cylinders) else None
-                    out.append((name, obstacle_name, pair_distance(obj, other, both)))
+                    shapes = ((prim.kind, prim.size, inflate), self.obstacle_shape[obstacle_name])
+                    out.append((name, obstacle_name, pair_distance(obj, other, both, shapes)))
         for a, b in self.self_pairs:
             for pa, oa in self.world.self_bodies[a]:
                 for pb, ob in self.world.self_bodies[b]:
                     both = ((pa.size, inflate / 2.0), (pb.size, inflate / 2.0)) if (
                         pa.kind == pb.kind == "cylinder") else None  # each side takes half the margin
-                    out.append((a, b, pair_distance(oa, ob, both)))
+                    shapes = ((pa.kind, pa.size, inflate / 2.0), (pb.kind, pb.size, inflate / 2.0))
+                    out.append((a, b, pair_distance(oa, ob, both, shapes)))
         return out
 
 
@@ -169,6 +188,7 @@ class _PairBounds:
         first, second, radii = [], [], []
         self.names: list[tuple[str, str]] = []
         self.cylinders: list = []
+        self.shapes: list[tuple[Shape, Shape]] = []
         for name in checker.moving:
             for prim, obj in world.bodies[name]:
                 for obstacle_name, other in checker.obstacles.items():
@@ -178,6 +198,7 @@ class _PairBounds:
                     second.append(at(other))
                     radii.append(_bounding_radius(prim.kind, prim.size, inflate)
                                  + checker.obstacle_radius[obstacle_name])
+                    self.shapes.append(((prim.kind, prim.size, inflate), checker.obstacle_shape[obstacle_name]))
                     self.names.append((name, obstacle_name))
                     self.cylinders.append(((prim.size, inflate), (checker.cylinders[obstacle_name], 0.0))
                                           if prim.kind == "cylinder" and obstacle_name in checker.cylinders else None)
@@ -188,6 +209,7 @@ class _PairBounds:
                     second.append(at(ob))
                     radii.append(_bounding_radius(pa.kind, pa.size, inflate / 2.0)
                                  + _bounding_radius(pb.kind, pb.size, inflate / 2.0))
+                    self.shapes.append(((pa.kind, pa.size, inflate / 2.0), (pb.kind, pb.size, inflate / 2.0)))
                     self.names.append((a, b))
                     self.cylinders.append(((pa.size, inflate / 2.0), (pb.size, inflate / 2.0))
                                           if pa.kind == pb.kind == "cylinder" else None)
