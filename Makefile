@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 THREE := node_modules/three/build/three.module.js
 
-.PHONY: plan test bench bench-optimise variants profile lint clean
+.PHONY: plan test bench bench-optimise variants clutter profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ bench-optimise: $(STAMP)
 # the default cell and its variants (cell/variants.toml): durations and their total
 variants: $(STAMP)
 	$(BIN)/python -m palplan.bench.variants cell/variants.toml
+
+# the default cell and the cluttered cells (cell/clutter_variants.toml): durations, planning stages
+clutter: $(STAMP)
+	$(BIN)/python -m palplan.bench.variants cell/clutter_variants.toml
 
 # one plan of the default cell in one process (PALPLAN_WORKERS=1: the child's share shows too)
 profile: $(STAMP) $(THREE)

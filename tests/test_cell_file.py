@@ -121,9 +121,17 @@ def test_edits_set_fields_before_the_cell_is_read(cell_copy):
 def test_the_variants_file_names_cells_that_load():
     base, variants = load_variants(ROOT / "cell" / "variants.toml")
     assert base.resolve() == DEFAULT_CELL.resolve() and len(variants) >= 6
-    for name, edits in variants:
-        cell = load_cell(base, edits)
-        assert cell.pick.center.tolist() == edits["pick.center_m"], name
+    for variant in variants:
+        cell = load_cell(variant.cell, variant.edits)
+        assert cell.pick.center.tolist() == variant.edits["pick.center_m"], variant.name
+
+
+def test_the_clutter_variants_file_names_cells_of_their_own():
+    base, variants = load_variants(ROOT / "cell" / "clutter_variants.toml")
+    assert base.resolve() == DEFAULT_CELL.resolve() and len(variants) >= 4
+    for variant in variants:
+        cell = load_cell(variant.cell, variant.edits)
+        assert cell.name == variant.cell.stem and len(cell.obstacles) > 4, variant.name
 
 
 def test_a_variants_file_without_a_base_is_named(tmp_path):
