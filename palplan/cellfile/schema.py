@@ -155,6 +155,13 @@ class PlannerSettings:
     check_step: float
     line_point_spacing: float
     lift_heights: tuple[float, ...]  # m: transits tried over the line tops raised this much, before OMPL
+    a1_margin: float  # rad: OMPL's A1 range, past the span of the transit's two ends
+    a6_margin: float  # rad: OMPL's A6 range, past the span of the transit's two ends
+    shortcut_tries: int  # random shortcuts tried on OMPL's path
+    via_samples: int  # points along OMPL's path tried as the only via or two
+    shortcut_room: float  # m: kept beyond the planner's margin by the shortcuts, where they can
+    roomy_state_checks: int  # OMPL's budget for a path with the shortcuts' room to spare (0: none tried)
+    shortcut_via_speed: float  # of the top speed: through each via, in the shortcuts' measure of time
 
 
 @dataclass(frozen=True)

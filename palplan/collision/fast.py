@@ -106,17 +106,18 @@ class FastWorld:
                 self.geometry.addCollisionPair(pin.CollisionPair(i, j))
                 self.pairs.append(pair)
 
-    def checker(self, scene: Scene, extra_margin: float = 0.0) -> FastChecker:
-        return FastChecker(self, scene, extra_margin)
+    def checker(self, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> FastChecker:
+        return FastChecker(self, scene, extra_margin, room)
 
-    def path_checker(self, scene: Scene) -> PathChecker:
-        return PathChecker(self, scene)
+    def path_checker(self, scene: Scene, room: float = 0.0) -> PathChecker:
+        return PathChecker(self, scene, room)
 
 
 class FastChecker:
-    """Collision-free within the margin, in one scene; counts its calls."""
+    """Collision-free within the margin (plus extra_margin), in one scene, the robot's bodies kept
+    `room` further from the cell than that; counts its calls."""
 
-    def __init__(self, world: FastWorld, scene: Scene, extra_margin: float = 0.0) -> None:
+    def __init__(self, world: FastWorld, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> None:
         self.world = world
         self.scene = scene
         self.data = world.robot.model.createData()
@@ -124,7 +125,8 @@ class FastChecker:
         slots = {_SLOT.format(world.tasks[i].slot): placed_box_name(i) for i in scene.placed}
         self.slots = slots
         for k, pair in enumerate(world.pairs):
-            self.geometry_data.collisionRequests[k].security_margin = world.margin + extra_margin
+            self.geometry_data.collisionRequests[k].security_margin = (
+                world.margin + extra_margin + (room if pair.kind == "cell" else 0.0))
             if self._active(pair, scene, slots):
                 self.geometry_data.activateCollisionPair(k)
             else:
@@ -197,11 +199,12 @@ def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reac
 
 class PathChecker:
     """One scene's checks for rows of states no more than the world's check_step of robot motion
-    apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`)."""
+    apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`);
+    with `room`, the robot kept that much further from the cell (not from itself)."""
 
-    def __init__(self, world: FastWorld, scene: Scene) -> None:
-        self.fine = world.checker(scene)
-        self.coarse = world.checker(scene, extra_margin=COARSE_STEPS * world.check_step)
+    def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
+        self.fine = world.checker(scene, room=room)
+        self.coarse = world.checker(scene, extra_margin=COARSE_STEPS * world.check_step, room=room)
 
     @property
     def calls(self) -> int:

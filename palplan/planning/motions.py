@@ -17,10 +17,12 @@ from palplan.geometry import invert, make_pose, rot_z, translate
 from palplan.ik.solve import IKResult, solve_ik
 from palplan.parallel import SharedWork
 from palplan.planning.approach import extended_line, line_heights, vertical_line
+from palplan.planning.similar import Kind, examples_for, leaders_and_followers
 from palplan.planning.subspace import LevelSubspace, settled
 from palplan.planning.transit import plan_transit
 from palplan.robot.kinematics import tool_pose, tool_poses, wrist_reach
 from palplan.robot.model import RobotModel
+from palplan.timing.fit import transit_bounds
 from palplan.timing.line import line_shape
 from palplan.types import MotionPath, RestState, VerticalLine
 
@@ -276,10 +278,15 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     if lines is None:
         lines = rest_lines(cell, robot, subspace, tasks, states)
 
-    def planned(p: _MotionPlan) -> MotionPath:
-        return _plan_motion(cell, robot, subspace, world, p, max_step, lines)
+    def planned(p: _MotionPlan, examples: list[np.ndarray]) -> MotionPath:
+        return _plan_motion(cell, robot, subspace, world, p, max_step, lines, examples)
 
-    paths = dict(zip((p.index for p in unique), SharedWork(planned, unique).results()))
+    # the first motion of each kind first; a path it had to search is tried for the others
+    leaders, followers = leaders_and_followers(unique, _kind)
+    paths = dict(zip((p.index for p in leaders), SharedWork(lambda p: planned(p, []), leaders).results()))
+    searched = {_kind(p): paths[p.index].transit for p in leaders if paths[p.index].plan_stats.get("searched")}
+    paths |= dict(zip((p.index for p in followers), SharedWork(
+        lambda p: planned(p, examples_for(_kind(p), searched)), followers).results()))
     motions: list[MotionPath] = []
     for p in plans:
         if p.reuses is None:
@@ -356,9 +363,14 @@ def _longer_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state:
     return found
 
 
+def _kind(plan: _MotionPlan) -> Kind:
+    return (plan.start.kind, plan.end.kind)
+
+
 def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: _MotionPlan,
-                 max_step: float, lines: Lines) -> MotionPath:
-    """The vertical lines at both ends (solved before) and a planned transit between their tops."""
+                 max_step: float, lines: Lines, examples: list[np.ndarray]) -> MotionPath:
+    """The vertical lines at both ends (solved before) and a planned transit between their tops;
+    examples: similar transits' interior vias, tried before OMPL."""
     start, end = plan.start, plan.end
     retreat = lines[_line_key(start)][0] if start.kind != "home" else None
     approach = lines[_line_key(end)][0] if end.kind != "home" else None
@@ -367,12 +379,15 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(plan.scenes["transit"])
+    roomy = world.path_checker(plan.scenes["transit"], cell.planner.shortcut_room)
     transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
                                   max_step, cell.planner.seed + plan.index, plan.label,
                                   _lifted_vias(cell, robot, subspace, ((start, top_start, retreat),
                                                                        (end, top_end, approach))),
-                                  checker.states_free, checker.why_not)
-    stats["checks"] = checker.calls
+                                  checker.states_free, checker.why_not, lambda: checker.calls + roomy.calls,
+                                  roomy.states_free, examples,
+                                  transit_bounds(robot, cell, (top_start, top_end), plan.held is not None))
+    stats["checks"] = checker.calls + roomy.calls
     return MotionPath(label=plan.label, start=start, end=end, held=plan.held, retreat=retreat, transit=transit,
                       approach=approach, scenes=plan.scenes, plan_stats=stats, longer_lines=longer_lines)
 
@@ -381,7 +396,7 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
                  ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
     """Transits that go up the vertical lines to a common height (the higher line top plus each of
     planner.lift_heights_m), cross over at that height, and come down the other line: the usual
-    way over a conveyor's edge or a stack. Heights out of reach are left out. Lazy: each lift's IK
+    way over a conveyor's edge or a stack. Heights out of reach are left out. Lazy: each lift's pose
     is solved only when the ones before it were not free. ends: each end's rest state, line top
     and line (None at home)."""
     lines = [(state, top, line.length) for state, top, line in ends if state.kind != "home" and line is not None]
@@ -392,12 +407,14 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
             rise = highest + lift - state.tool_pose[2, 3]  # above this rest pose
             if rise <= length + 1e-6:
                 continue  # already there: the line top itself is the via
-            try:
-                vias.append(vertical_line(robot, subspace, top, state.tool_pose, np.array([length, rise]), cell.ik,
-                                          "lift", cell.path)[-1])
-            except UnreachableError:
+            # Newton steps in the sub-space from the line top: the same pose as the IK's, in a
+            # fraction of its time (most lifts of a cluttered cell are tried and not free)
+            via = settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, rise]))],
+                          cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+            if via is None:
                 vias = None
                 break
+            vias.append(via)
         if vias:
             yield np.array(vias)
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 from ompl import base as ob
@@ -17,13 +17,32 @@ from ompl import util as ou
 
 from palplan.cellfile.schema import PlannerSettings
 from palplan.errors import PlanningError
+from palplan.planning.path_time import polyline_time
+from palplan.planning.shortcut import path_length, shortened
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
 from palplan.robot.model import RobotModel
+from palplan.timing.joins import JointBounds
 
 ou.setLogLevel(ou.LogLevel.LOG_NONE)
 
 _PLANNERS = {"RRTConnect": og.RRTConnect, "RRT": og.RRT, "BKPIECE1": og.BKPIECE1,
              "KPIECE1": og.KPIECE1, "LBKPIECE1": og.LBKPIECE1, "PRM": og.PRM}
+# planners that check an edge only whole (checkMotion(a, b)): they take the row check below; the
+# KPIECE family asks where an edge stops being free, which OMPL's own discrete check answers
+_WHOLE_EDGE_PLANNERS = ("RRTConnect", "RRT", "PRM")
+
+
+class _RowMotionValidator(ob.MotionValidator):
+    """OMPL's edge check by the path checker's row of states (a sparse screen, then the coarse
+    margin proving neighbours): a fraction of the one-by-one checks OMPL's own check makes."""
+
+    def __init__(self, info, dims: int, edge_free: Callable[[np.ndarray], bool]) -> None:
+        super().__init__(info)
+        self._dims, self._edge_free = dims, edge_free
+
+    def checkMotion(self, a, b, *_) -> bool:  # noqa: N802 (OMPL's name)
+        # the states are OMPL's borrowed pointers: their values are copied out at once
+        return bool(self._edge_free(np.array([a[0:self._dims], b[0:self._dims]])))
 
 
 def subdivided(points: np.ndarray, max_step: float) -> np.ndarray:
@@ -44,29 +63,44 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                  max_step: float, seed: int, label: str,
                  preferred: Iterable[np.ndarray] = (),
                  states_free: Callable[[np.ndarray], bool] | None = None,
-                 why_not: Callable[[np.ndarray], str] | None = None) -> tuple[np.ndarray, dict]:
+                 why_not: Callable[[np.ndarray], str] | None = None,
+                 calls: Callable[[], int] | None = None,
+                 roomy_free: Callable[[np.ndarray], bool] | None = None,
+                 examples: Sequence[np.ndarray] = (),
+                 bounds: JointBounds | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
     the straight line if it is free, else the first free polyline of `preferred` (6-D vias
-    between start and goal), else OMPL's.
+    between start and goal), else the first free one through `examples` (interior vias, reduced,
+    of similar transits searched before), else OMPL's; the last two shortened (every shortcut
+    checked whole).
 
     max_step: the reduced-space step (rad, 2-norm) between checked states. states_free, if given,
-    checks a whole row of such states (6-D) at once, for the polylines; OMPL checks one by one.
+    checks a whole row of such states (6-D) at once, for the polylines and OMPL's edges. calls:
+    the state checks made so far (the check budget's count), if not only those made here.
+    roomy_free: as states_free, with room to spare (planner.shortcut_room_m), for the shortcuts.
+    bounds: the free joints' bounds the time law starts from, for the shortcuts' measure of time
+    (the joints' limits if not given).
+    stats: the way taken (searched: OMPL's or an example's), the checks, the time, and the path's
+    length against the straight line's and the searched one's before shortening (rad, reduced).
     """
-    lower = robot.lower[list(FREE_JOINTS)]
-    upper = robot.upper[list(FREE_JOINTS)]
     a5_low, a5_high = robot.lower[4], robot.upper[4]
+    counted = [0]
 
     def valid_reduced(x: np.ndarray) -> bool:
+        counted[0] += 1
         q = subspace.full(x)
         if not a5_low <= q[4] <= a5_high:
             return False
         return bool(is_valid_full(q))
 
-    def free_polyline(points: np.ndarray) -> bool:
-        if states_free is None:
+    def free_polyline(points: np.ndarray, rows: Callable[[np.ndarray], bool] | None = states_free) -> bool:
+        if rows is None:
             return polyline_valid(valid_reduced, points, max_step)
         states = subspace.full_many(subdivided(points, max_step))
-        return bool(np.all((states[:, 4] >= a5_low) & (states[:, 4] <= a5_high)) and states_free(states))
+        return bool(np.all((states[:, 4] >= a5_low) & (states[:, 4] <= a5_high)) and rows(states))
+
+    def roomy_polyline(points: np.ndarray) -> bool:
+        return free_polyline(points, roomy_free) if roomy_free is not None else free_polyline(points)
 
     x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
     for name, x in (("start", x_start), ("goal", x_goal)):
@@ -77,29 +111,93 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
             else:
                 reason = (why_not(q) if why_not is not None else "") or "in collision"
             raise PlanningError(f"{label}: the transit {name} (a vertical line's top) is not free: {reason}")
-    stats = {"planner": "direct", "checks": 0, "time_s": 0.0}
+    stats: dict = {"planner": "direct", "checks": 0, "time_s": 0.0,
+                   "straight_rad": float(np.linalg.norm(x_goal - x_start))}
     began = time.perf_counter()
+    count = calls or (lambda: counted[0])
+
+    def done(path: np.ndarray, planner: str) -> tuple[np.ndarray, dict]:
+        stats.update(planner=planner, time_s=time.perf_counter() - began, length_rad=path_length(path))
+        return path, stats
+
+    free = list(FREE_JOINTS)
+    law_bounds = bounds or JointBounds(robot.velocity_limit[free], robot.acceleration_limit[free],
+                                       robot.jerk_limit[free])
+
+    def cost(points: np.ndarray) -> float:
+        return polyline_time(law_bounds, points, settings.shortcut_via_speed)
+
+    def short(points: np.ndarray, planner: str) -> tuple[np.ndarray, dict]:
+        shortcut_began, shortcut_checks = time.perf_counter(), count()
+        stats.update(searched=True, searched_length_rad=path_length(points))
+        points = shortened(points, free_polyline, roomy_polyline, cost, settings.shortcut_tries, settings.via_samples,
+                           np.random.default_rng(seed))
+        stats.update(shortcut_s=time.perf_counter() - shortcut_began, shortcut_checks=count() - shortcut_checks)
+        if not free_polyline(points):
+            raise PlanningError(f"{label}: the shortened path failed the re-check")
+        return done(points, planner)
+
     # the straight line is the shortest transit: take it when it is free
     direct = np.array([x_start, x_goal])
     if free_polyline(direct):
-        stats["time_s"] = time.perf_counter() - began
-        return direct, stats
+        return done(direct, "direct")
     for number, vias in enumerate(preferred, start=1):
         polyline = np.vstack([x_start, subspace.reduced_many(vias), x_goal])
         if free_polyline(polyline):
-            stats["planner"] = f"preferred {number}"
-            stats["time_s"] = time.perf_counter() - began
-            return polyline, stats
-    path = _ompl_solve(lower, upper, x_start, x_goal, valid_reduced, settings, max_step, seed, label, stats)
-    if not free_polyline(path):
-        raise PlanningError(f"{label}: the simplified OMPL path failed the re-check")
-    stats["time_s"] = time.perf_counter() - began
-    return path, stats
+            return done(polyline, f"preferred {number}")
+    for number, vias in enumerate(examples, start=1):
+        polyline = np.vstack([x_start, vias, x_goal])
+        if free_polyline(polyline):
+            return short(polyline, f"example {number}")
+    lower, upper = planning_bounds(robot, x_start, x_goal, settings)
+    ompl_began, ompl_checks = time.perf_counter(), count()
+
+    def valid_roomy(x: np.ndarray) -> bool:
+        counted[0] += 1
+        q = subspace.full(x)
+        return bool(a5_low <= q[4] <= a5_high and roomy_free is not None and roomy_free(q[None]))
+
+    # first with room to spare (the law then passes its vias at speed without touching), within
+    # a smaller budget; then within the planner's margin alone
+    tries = [(valid_roomy, roomy_polyline, settings.roomy_state_checks)] if (
+        roomy_free is not None and settings.roomy_state_checks > 0
+        and valid_roomy(x_start) and valid_roomy(x_goal)) else []
+    tries.append((valid_reduced, free_polyline, settings.max_state_checks))
+    for number, (valid, edges, budget) in enumerate(tries, start=1):
+        whole_edges = edges if settings.algorithm in _WHOLE_EDGE_PLANNERS else None
+        try:
+            path = _ompl_solve(lower, upper, x_start, x_goal, valid, whole_edges, settings, max_step, seed, label,
+                               count, budget)
+            stats["roomy"] = valid is valid_roomy
+            break
+        except PlanningError:
+            if number == len(tries):
+                raise
+    stats.update(ompl_s=time.perf_counter() - ompl_began, ompl_checks=count() - ompl_checks)
+    return short(path, settings.algorithm)
+
+
+def planning_bounds(robot: RobotModel, x_start: np.ndarray, x_goal: np.ndarray,
+                    settings: PlannerSettings) -> tuple[np.ndarray, np.ndarray]:
+    """OMPL's box in the reduced space: A2 and A3 over their ranges, A1 and A6 over the span of
+    the two ends widened by their margins (within their limits). A6 only turns the tool about
+    its vertical axis, so a path that leaves the span winds it for no gain but the box's yaw."""
+    lower = robot.lower[list(FREE_JOINTS)].copy()
+    upper = robot.upper[list(FREE_JOINTS)].copy()
+    for axis, margin in ((0, settings.a1_margin), (3, settings.a6_margin)):
+        low, high = min(x_start[axis], x_goal[axis]) - margin, max(x_start[axis], x_goal[axis]) + margin
+        lower[axis], upper[axis] = max(lower[axis], low), min(upper[axis], high)
+        if upper[axis] - lower[axis] < 1e-9:  # OMPL needs low < high: an axis that stays put gets a sliver
+            upper[axis] = lower[axis] + 1e-9
+    return lower, upper
 
 
 def _ompl_solve(lower: np.ndarray, upper: np.ndarray, x_start: np.ndarray, x_goal: np.ndarray,
-                valid_reduced: Callable[[np.ndarray], bool], settings: PlannerSettings, max_step: float,
-                seed: int, label: str, stats: dict) -> np.ndarray:
+                valid_reduced: Callable[[np.ndarray], bool], edge_free: Callable[[np.ndarray], bool] | None,
+                settings: PlannerSettings, max_step: float, seed: int, label: str,
+                calls: Callable[[], int], budget: int) -> np.ndarray:
+    """OMPL's path (K, 4) within the bounds and `budget` state checks; edge_free, if given,
+    checks each edge whole."""
     ou.RNG.setSeed(seed)  # per query, so each query is reproducible on its own
     dims = len(lower)
     space = ob.RealVectorStateSpace(dims)
@@ -108,15 +206,16 @@ def _ompl_solve(lower: np.ndarray, upper: np.ndarray, x_start: np.ndarray, x_goa
     bounds.high = [float(v) for v in upper]
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
-    checks = [0]
 
     def checker(state) -> bool:
-        checks[0] += 1
         return valid_reduced(np.array(state[0:dims]))
 
     setup.setStateValidityChecker(checker)
     info = setup.getSpaceInformation()
     info.setStateValidityCheckingResolution(max_step / space.getMaximumExtent())
+    validator = None if edge_free is None else _RowMotionValidator(info, dims, edge_free)
+    if validator is not None:
+        info.setMotionValidator(validator)
     planner = _PLANNERS[settings.algorithm](info)
     if hasattr(planner, "setRange"):
         planner.setRange(settings.range)
@@ -127,18 +226,14 @@ def _ompl_solve(lower: np.ndarray, upper: np.ndarray, x_start: np.ndarray, x_goa
     setup.setStartAndGoalStates(start, goal)
     deadline = time.perf_counter() + settings.time_budget
     # a check budget keeps the result independent of machine speed; the clock is a backstop
+    first = calls()
     stop = ob.PlannerTerminationCondition(
-        lambda: checks[0] >= settings.max_state_checks or time.perf_counter() > deadline)
+        lambda: calls() - first >= budget or time.perf_counter() > deadline)
     setup.solve(stop)
-    stats["planner"] = settings.algorithm
     if not setup.haveExactSolutionPath():
-        stats["checks"] = checks[0]
         raise PlanningError(f"{label}: {settings.algorithm} found no collision-free transit within "
-                            f"{checks[0]} state checks ({settings.time_budget} s budget)")
+                            f"{calls() - first} state checks ({settings.time_budget} s budget)")
     path = og.PathGeometric(setup.getSolutionPath())
-    simplifier = og.PathSimplifier(info)
-    simplifier.simplifyMax(path)
     points = np.array([s[0:dims] for s in path.getStates()])
-    stats["checks"] = checks[0]
-    del path, simplifier, setup, planner
+    del path, setup, planner, validator
     return points

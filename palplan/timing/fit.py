@@ -99,22 +99,31 @@ class CandidateSetup:
     transit: JointBounds  # the transit pieces' starting bounds: the joints', and a held box's
 
 
-def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> CandidateSetup:
-    holding = motion.held is not None
+def transit_bounds(robot: RobotModel, cell: Cell, tops: tuple[np.ndarray, np.ndarray], holding: bool) -> JointBounds:
+    """The transit pieces' starting bounds (free joints): the joints' limits scaled, and with a box
+    held, each joint bounded where, moving alone, it would give the tool tip the box's
+    acceleration or jerk at either end of the transit (tops: its two 6-D configurations)."""
     scale = cell.timing.limit_scale
     free = list(FREE_JOINTS)
     joint = JointBounds(robot.velocity_limit[free] * scale, robot.acceleration_limit[free] * scale,
                         robot.jerk_limit[free] * scale)
+    if not holding:
+        return joint
+    # the fit then measures the box itself (from the joints' limits alone, most held candidates
+    # slowed past the best law)
+    lever = _tip_levers(robot, tops)
+    return JointBounds(joint.velocity, np.minimum(joint.acceleration, cell.motion.box_acceleration_max * scale / lever),
+                       np.minimum(joint.jerk, cell.motion.box_jerk_max * scale / lever))
+
+
+def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> CandidateSetup:
+    holding = motion.held is not None
+    scale = cell.timing.limit_scale
     box_acc = cell.motion.box_acceleration_max * scale if holding else None
     box_jerk = cell.motion.box_jerk_max * scale if holding else None
-    transit = joint
-    if box_acc is not None and box_jerk is not None:
-        # the transit starts from the box's limits too: each joint bounded where, moving alone, it
-        # would give the tool tip the box's acceleration or jerk; the fit then measures the box
-        # itself (from the joints' limits alone, most held candidates slowed past the best law)
-        lever = _tip_levers(robot, motion)
-        transit = JointBounds(joint.velocity, np.minimum(joint.acceleration, box_acc / lever),
-                              np.minimum(joint.jerk, box_jerk / lever))
+    tops = tuple(line.points[-1] if line is not None else rest
+                 for line, rest in ((motion.retreat, motion.start.q), (motion.approach, motion.end.q)))
+    transit = transit_bounds(robot, cell, tops, holding)
     shapes, lines = {}, {}
     for name, line in (("retreat", motion.retreat), ("approach", motion.approach)):
         if line is not None:
@@ -124,12 +133,12 @@ def setup_candidates(robot: RobotModel, cell: Cell, motion: MotionPath) -> Candi
     return CandidateSetup(shapes, lines, transit)
 
 
-def _tip_levers(robot: RobotModel, motion: MotionPath) -> np.ndarray:
+def _tip_levers(robot: RobotModel, tops: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """Per free joint (A1, A2, A3, A6), the tool tip's speed per unit joint speed in the level
     sub-space (A5 follows -(A2 + A3)): the larger at the two line tops (m/rad)."""
     levers = np.full(len(FREE_JOINTS), 1e-9)
-    for line, rest in ((motion.retreat, motion.start.q), (motion.approach, motion.end.q)):
-        linear = tool_jacobian(robot, line.points[-1] if line is not None else rest)[:3]
+    for top in tops:
+        linear = tool_jacobian(robot, top)[:3]
         reduced = linear[:, list(FREE_JOINTS)] - np.outer(linear[:, 4], [0.0, 1.0, 1.0, 0.0])
         levers = np.maximum(levers, np.linalg.norm(reduced, axis=0))
     return levers
