@@ -32,7 +32,7 @@ bench: $(STAMP)
 
 # the same with the optimiser on (palplan plan --optimise): the default plan once, about two minutes
 bench-optimise: $(STAMP)
-	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 1 --long-pallets 0 --optimise --out out/optimise
+	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 1 --long-pallets 0 --clutter "" --optimise --out out/optimise
 
 # the default cell and its variants (cell/variants.toml): durations and their total
 variants: $(STAMP)

@@ -23,6 +23,7 @@ from pathlib import Path
 from palplan import __version__
 from palplan.bench.baseline import run_report_controller
 from palplan.bench.bounds import line_aware_bound, physical_bound
+from palplan.bench.clutter import clutter_figures, print_clutter
 from palplan.bench.path_bound import path_bound
 from palplan.bench.targets import load_targets, target_rows
 from palplan.collision.check import SceneChecker
@@ -196,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="out")
     parser.add_argument("--optimise", action="store_true",
                         help="with the cell's optimiser on (palplan plan --optimise)")
+    parser.add_argument("--clutter", default="cell/clutter_variants.toml",
+                        help="the cluttered cells' variants file ('': skip them)")
     parser.add_argument("--targets", default="cell/benchmark.toml",
                         help="the targets and the other planners' figures the results are held against")
     args = parser.parse_args(argv)
@@ -211,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.long_pallets > 0:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
+    if args.clutter:
+        figures["clutter"] = clutter_figures(args.clutter, max(1, args.repeat))
+        print_clutter(figures["clutter"], targets)
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
     print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:

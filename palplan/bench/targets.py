@@ -32,6 +32,9 @@ class BenchTargets:
     ratio_to_physical_bound: float
     speedup_vs_report_controller: float
     others: tuple[OtherPlanner, ...]
+    # the cluttered cells (cell/clutter_variants.toml), if the file sets them
+    clutter_planning_stage_wall_s: float | None = None
+    clutter_ratio_to_open: float | None = None
 
 
 @dataclass(frozen=True)
@@ -73,11 +76,17 @@ def load_targets(path: str | Path) -> BenchTargets:
         long_job_wall_s=reader.number("targets.long_job_wall_s", positive=True),
         ratio_to_physical_bound=reader.number("targets.ratio_to_physical_bound", min_value=1.0),
         speedup_vs_report_controller=reader.number("targets.speedup_vs_report_controller", positive=True),
-        others=tuple(others))
+        others=tuple(others),
+        clutter_planning_stage_wall_s=_optional(reader, "targets.clutter_planning_stage_wall_s", 0.0),
+        clutter_ratio_to_open=_optional(reader, "targets.clutter_ratio_to_open", 1.0))
+
+
+def _optional(reader: TomlReader, field: str, minimum: float) -> float | None:
+    return reader.number(field, min_value=minimum) if reader.has(field) else None
 
 
 _TARGET_FIELDS = {"default_plan_wall_s", "planning_stage_wall_s", "long_job_wall_s", "ratio_to_physical_bound",
-                  "speedup_vs_report_controller"}
+                  "speedup_vs_report_controller", "clutter_planning_stage_wall_s", "clutter_ratio_to_open"}
 _OTHER_FIELDS = {"name", "compared_on", "trajectory_s", "planning_s", "breaks"}
 
 

@@ -26,12 +26,12 @@ def shortened(points: np.ndarray, segment_free: SegmentFree, roomy_free: Segment
     again. Room lets the time law pass a via at speed, bowing off the polyline. Deterministic
     for a given rng."""
     path = without_needless_vertices(points, segment_free)
-    fewer = fewest_vias(path, roomy_free, cost, via_samples)
-    path = fewer if fewer is not path else fewest_vias(path, segment_free, cost, via_samples)
+    path = fewest_vias(path, (roomy_free, segment_free), cost, via_samples)
+    current = cost(path)
     for _ in range(tries):
         if len(path) < 3:
             break
-        path = _random_shortcut(path, roomy_free, cost, rng)
+        path, current = _random_shortcut(path, current, roomy_free, cost, rng)
     return without_needless_vertices(path, segment_free)
 
 
@@ -51,28 +51,28 @@ def without_needless_vertices(points: np.ndarray, segment_free: SegmentFree) -> 
     return points[kept]
 
 
-def fewest_vias(path: np.ndarray, segment_free: SegmentFree, cost: PathCost, samples: int) -> np.ndarray:
-    """The cheapest free path from the path's start to its end through one, else two, of `samples`
-    points spread evenly along it (or its own vertices), if cheaper than the path. Candidates are
-    checked cheapest first, so the first free one is the one taken; two-via candidates are checked
-    at most `samples` times."""
+def fewest_vias(path: np.ndarray, checks: tuple[SegmentFree, ...], cost: PathCost, samples: int) -> np.ndarray:
+    """The cheapest path from the path's start to its end through one, else two, of `samples`
+    points spread evenly along it (or its own vertices), if cheaper than the path and free by the
+    first of `checks` that finds one. Candidates are checked cheapest first, so the first free one
+    is taken; two-via candidates are checked at most `samples` times per check."""
     if len(path) < 3 or samples < 1:
         return path
     points = np.vstack([path[1:-1], along(path, np.arange(1, samples + 1) / (samples + 1))])
     start, end = path[0], path[-1]
     best = cost(path)
-    one = [np.array([start, p, end]) for p in points]
     order = np.argsort([_order(path, p) for p in points], kind="stable")  # two vias keep the path's order
-    pairs = [np.array([start, points[i], points[j], end]) for n, i in enumerate(order) for j in order[n + 1:]]
-    for candidates, budget in ((one, len(one)), (pairs, samples)):
+    groups = (lambda: [np.array([start, p, end]) for p in points],
+              lambda: [np.array([start, points[i], points[j], end])
+                       for n, i in enumerate(order) for j in order[n + 1:]])
+    for group, budget in zip(groups, (len(points), samples)):
+        candidates = group()
         costs = np.array([cost(c) for c in candidates])
-        tried = 0
-        for k in np.argsort(costs, kind="stable"):
-            if costs[k] >= best or tried >= budget:
-                break
-            tried += 1
-            if segment_free(candidates[k]):
-                return candidates[k]
+        ranked = [k for k in np.argsort(costs, kind="stable") if costs[k] < best][:budget]
+        for free in checks:
+            for k in ranked:
+                if free(candidates[k]):
+                    return candidates[k]
     return path
 
 
@@ -98,17 +98,19 @@ def _order(path: np.ndarray, point: np.ndarray) -> float:
     return float((ends[k] + share[k] * lengths[k]) / ends[-1])
 
 
-def _random_shortcut(path: np.ndarray, segment_free: SegmentFree, cost: PathCost,
-                     rng: np.random.Generator) -> np.ndarray:
-    """One try: two points drawn along the path's length, joined straight if that is free and cheaper."""
+def _random_shortcut(path: np.ndarray, current: float, segment_free: SegmentFree, cost: PathCost,
+                     rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """One try: two points drawn along the path's length, joined straight if that is free and
+    cheaper than `current` (the path's cost); the path and its cost after."""
     pieces = np.linalg.norm(np.diff(path, axis=0), axis=1)
     ends = np.concatenate([[0.0], np.cumsum(pieces)])
     a, b = np.sort(rng.uniform(0.0, ends[-1], 2))
     first, second = (int(np.clip(np.searchsorted(ends, s, side="right") - 1, 0, len(pieces) - 1)) for s in (a, b))
     if first == second:
-        return path  # on one straight piece already
+        return path, current  # on one straight piece already
     at_a, at_b = along(path, np.array([a, b]) / ends[-1])
     candidate = np.vstack([path[:first + 1], at_a, at_b, path[second + 1:]])
-    if cost(candidate) >= cost(path) or not segment_free(np.array([at_a, at_b])):
-        return path
-    return candidate
+    candidate_cost = cost(candidate)
+    if candidate_cost >= current or not segment_free(np.array([at_a, at_b])):
+        return path, current
+    return candidate, candidate_cost
