@@ -104,9 +104,11 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
     coarse = _Distance(obstacles, 0.3 + reach * step)
     every = all(fine.valid(s) for s in states)
     fine.calls = 0
-    assert states_free(states, fine, coarse, reach) == every
+    assert states_free(states, fine, [(coarse, reach)]) == every
     if every and not obstacles:
         assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
+    wide = _Distance(obstacles, 0.3 + 4 * reach * step)  # a wider level first: the same verdict
+    assert states_free(states, fine, [(wide, 4 * reach), (coarse, reach)]) == every
 
 
 def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
@@ -118,7 +120,7 @@ def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
     states = (np.arange(count + 1) * 0.01)[:, None]  # 0 .. 10
     fine = _Distance(np.linspace(8.0, 9.0, 21), 0.3)  # the last fifth of the path collides
     coarse = _Distance(fine.obstacles, 0.3 + 2 * 0.01)
-    assert not states_free(states, fine, coarse, 2)
+    assert not states_free(states, fine, [(coarse, 2)])
     assert fine.calls + coarse.calls <= count // _SCREEN + 1
 
 

@@ -8,6 +8,7 @@ checked by a second, independent implementation of the same geometry.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import coal
@@ -18,10 +19,13 @@ from palplan.cellfile.pattern import BoxTask, placed_box_name
 from palplan.cellfile.schema import Cell
 from palplan.collision.shapes import Primitive, link_primitives
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
+from palplan.planning.subspace import displacement_bounds, reduced_step_factor
 from palplan.robot.model import RobotModel
 
 _SLOT = "slot_{}"  # a placed box, by its slot on the pallet (every pallet fills the same slots)
-COARSE_STEPS = 2  # a state free with this many check steps more margin proves as many neighbours each side
+# a state free with this many check steps more margin proves as many neighbours each side: the
+# wide level first (most of a transit has room), then the narrow one
+COARSE_STEPS = (8, 2)
 _SCREEN = 32  # states_free first checks every this many states: most candidate transits that collide stop there
 
 
@@ -62,11 +66,13 @@ class FastWorld:
 
         moving: set[str] = set()
         fixed: set[str] = set()
+        joint_of: dict[str, int] = {}  # each robot body's parent joint (0: fixed to the base)
         prims = {k: v for k, v in link_primitives(cell.robot.urdf_text, cell.robot.urdf_path).items() if v}
         for link, link_prims in prims.items():
             frame_id = model.getFrameId(link)
             frame = model.frames[frame_id]
             (fixed if frame.parentJoint == 0 else moving).add(link)
+            joint_of[link] = frame.parentJoint
             for prim in link_prims:
                 add(link, frame.parentJoint, frame_id, frame.placement * pin.SE3(prim.origin),
                     _coal_shape(prim.kind, prim.size))
@@ -75,6 +81,7 @@ class FastWorld:
         box = Primitive("box", cell.box.size.copy(), box_in_tool_frame(cell))
         add(HELD_BOX, tool.parentJoint, tool_id, tool.placement * pin.SE3(box.origin), _coal_shape("box", box.size))
         moving.add(HELD_BOX)
+        joint_of[HELD_BOX] = tool.parentJoint
         # the model's root is the robot base, which stands at base_translation in the world
         def fixed_pose(world_pose: np.ndarray) -> pin.SE3:
             return pin.SE3(world_pose[:3, :3], world_pose[:3, 3] - robot.base_translation)
@@ -105,12 +112,33 @@ class FastWorld:
                     continue
                 self.geometry.addCollisionPair(pin.CollisionPair(i, j))
                 self.pairs.append(pair)
+        # the share of a step's motion bound (check_step) two robot bodies can move relative to
+        # each other: only the joints between them move one in the other's frame
+        shares = _relative_step_shares(robot, cell, margin)
+        self.step_shares = [1.0 if p.kind == "cell" else shares[min(joint_of[p.body], joint_of[p.other])]
+                            for p in self.pairs]
 
     def checker(self, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> FastChecker:
         return FastChecker(self, scene, extra_margin, room)
 
     def path_checker(self, scene: Scene, room: float = 0.0) -> PathChecker:
         return PathChecker(self, scene, room)
+
+
+def _relative_step_shares(robot: RobotModel, cell: Cell, margin: float) -> list[float]:
+    """Per joint j (0: the base), the most a body past it can move relative to a body on j, as a
+    share of the most any robot point moves (the joints' step bound, displacement_bounds): the
+    larger share of the two step rules, in the level sub-space (planner) and in all six joints
+    (the optimiser's laws)."""
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+    shares = []
+    for joint in range(robot.dof + 1):
+        past = np.array([float(i + 1 > joint) for i in range(robot.dof)])  # the joints that move one in the other
+        reduced = reduced_step_factor(radii * past) / reduced_step_factor(radii)
+        full = float(np.linalg.norm(radii * past) / np.linalg.norm(radii))
+        shares.append(max(reduced, full))
+    return shares
 
 
 class FastChecker:
@@ -126,7 +154,7 @@ class FastChecker:
         self.slots = slots
         for k, pair in enumerate(world.pairs):
             self.geometry_data.collisionRequests[k].security_margin = (
-                world.margin + extra_margin + (room if pair.kind == "cell" else 0.0))
+                world.margin + extra_margin * world.step_shares[k] + (room if pair.kind == "cell" else 0.0))
             if self._active(pair, scene, slots):
                 self.geometry_data.activateCollisionPair(k)
             else:
@@ -166,11 +194,12 @@ class FastChecker:
         return found
 
 
-def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reach: int) -> bool:
+def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]]) -> bool:
     """Whether every state is free for `fine`, where neighbours are close enough that `fine`'s
-    margin covers the motion between them. A state free for `coarse` (a margin larger by at
-    least `reach` such motions) proves its `reach` neighbours on either side without a check of
-    their own, so roomy stretches cost about one check in 2 reach + 1."""
+    margin covers the motion between them. A state free for a level's checker (a margin larger
+    by at least `reach` such motions) proves its `reach` neighbours on either side without a
+    check of their own, so roomy stretches cost about one check in 2 reach + 1. Levels come
+    widest first; where one fails, it is not tried again within its reach (it is tight there)."""
     count = len(states)
     proven = np.zeros(count, dtype=bool)
     # a path that collides mostly does so over a stretch (a bulge into an obstacle): a sparse
@@ -180,20 +209,29 @@ def states_free(states: np.ndarray, fine: FastChecker, coarse: FastChecker, reac
         if not fine.valid(states[k]):
             return False
     proven[screen] = True
+    levels = [(checker, reach) for checker, reach in levels if reach > 0]
+    tight_until = [-1] * len(levels)  # per level: it failed near here, up to this state
+    narrowest = levels[-1][1] if levels else 0
     index = 0
     while index < count:
         if proven[index]:
             index += 1
             continue
-        anchor = min(index + reach, count - 1)
-        if reach > 0 and coarse.valid(states[anchor]):
-            proven[max(0, anchor - reach):anchor + reach + 1] = True
-            continue
-        for k in range(index, anchor + 1):
-            if not proven[k] and not fine.valid(states[k]):
-                return False
-        proven[index:anchor + 1] = True
-        index = anchor + 1
+        for number, (checker, reach) in enumerate(levels):
+            if index <= tight_until[number]:
+                continue
+            anchor = min(index + reach, count - 1)
+            if checker.valid(states[anchor]):
+                proven[max(0, anchor - reach):anchor + reach + 1] = True
+                break
+            tight_until[number] = anchor + reach
+        else:
+            anchor = min(index + narrowest, count - 1)
+            for k in range(index, anchor + 1):
+                if not proven[k] and not fine.valid(states[k]):
+                    return False
+            proven[index:anchor + 1] = True
+            index = anchor + 1
     return True
 
 
@@ -204,11 +242,12 @@ class PathChecker:
 
     def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
         self.fine = world.checker(scene, room=room)
-        self.coarse = world.checker(scene, extra_margin=COARSE_STEPS * world.check_step, room=room)
+        self.levels = [(world.checker(scene, extra_margin=steps * world.check_step, room=room), steps)
+                       for steps in COARSE_STEPS]
 
     @property
     def calls(self) -> int:
-        return self.fine.calls + self.coarse.calls
+        return self.fine.calls + sum(checker.calls for checker, _ in self.levels)
 
     def valid(self, q: np.ndarray) -> bool:
         return self.fine.valid(q)
@@ -220,4 +259,4 @@ class PathChecker:
                 f"(motion.clearance_min_m plus planner.padding_m)") if pairs else ""
 
     def states_free(self, states: np.ndarray) -> bool:
-        return states_free(states, self.fine, self.coarse, COARSE_STEPS)
+        return states_free(states, self.fine, self.levels)

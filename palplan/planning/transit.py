@@ -170,11 +170,23 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                count, budget)
             stats["roomy"] = valid is valid_roomy
             break
-        except PlanningError:
+        except PlanningError as error:
             if number == len(tries):
-                raise
+                raise PlanningError(f"{error}; in the way of the straight line: "
+                                    f"{_in_the_way(direct, subspace, max_step, valid_reduced, why_not)}; "
+                                    "raise planner.max_state_checks or planner.time_budget_s, or widen "
+                                    "planner.a1_margin_deg / planner.a6_margin_deg") from None
     stats.update(ompl_s=time.perf_counter() - ompl_began, ompl_checks=count() - ompl_checks)
     return short(path, settings.algorithm)
+
+
+def _in_the_way(line: np.ndarray, subspace: LevelSubspace, max_step: float,
+                valid_reduced: Callable[[np.ndarray], bool], why_not: Callable[[np.ndarray], str] | None) -> str:
+    """The bodies within the margin at the first state of the straight line that is not free."""
+    for x in subdivided(line, max_step):
+        if not valid_reduced(x):
+            return (why_not(subspace.full(x)) if why_not is not None else "") or "a state out of the joints' range"
+    return "nothing (the line is free state by state)"
 
 
 def planning_bounds(robot: RobotModel, x_start: np.ndarray, x_goal: np.ndarray,

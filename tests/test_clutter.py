@@ -1,0 +1,102 @@
+"""The cluttered cells (cell/clutter_*.toml, issue 26): each plans and passes its own checks, A6
+turns no more than the box's change of yaw needs, the shortcuts keep a detour round an obstacle,
+and a motion that cannot be planned says which, what is in the way and what to raise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from palplan.bench.variants import load_variants
+from palplan.errors import PlanningError
+from palplan.planning.shortcut import shortened, without_needless_vertices
+from palplan.planning.transit import subdivided
+
+from .conftest import ROOT
+
+CLUTTER = ROOT / "cell" / "clutter_variants.toml"
+A6_TOLERANCE_DEG = 0.5  # the vertical lines' own turn of A6 (the IK's yaw tolerance and rounding)
+
+
+def _cluttered_cells() -> list:
+    return [variant.cell for variant in load_variants(CLUTTER)[1]]
+
+
+@pytest.fixture(scope="module", params=_cluttered_cells(), ids=lambda path: path.stem)
+def planned(request):
+    """Each cluttered cell planned once per test session (pipeline.plan raises if any check fails)."""
+    from palplan.pipeline import plan
+
+    return plan(str(request.param))
+
+
+def test_every_cluttered_cell_plans_and_passes_its_checks(planned):
+    assert all(check.ok for check in planned.checks)
+    assert planned.summary()["boxes_placed"] == len(planned.tasks)
+
+
+def test_a6_turns_no_more_than_the_box_needs(planned):
+    """A symmetric box turns at most 90 deg between any grasp and release (the nearest of its two
+    yaws is taken), and home's tool yaw is within 90 deg of the pick's and the slots': A6's whole
+    turn along every motion, lines and transit, stays within that."""
+    times = planned.trajectory.times
+    a6 = planned.trajectory.positions[:, 5]
+    edges = [0.0] + [e.time for e in planned.trajectory.events] + [planned.trajectory.duration]
+    for begin, end in zip(edges[:-1], edges[1:]):
+        inside = (times >= begin) & (times <= end)
+        turn = math.degrees(float(np.sum(np.abs(np.diff(a6[inside])))))
+        assert turn <= 90.0 + A6_TOLERANCE_DEG, f"A6 turns {turn:.1f} deg between {begin:.3f} and {end:.3f} s"
+
+
+def test_searched_transits_are_shortened_and_their_figures_recorded(planned):
+    for motion in planned.motions:
+        stats = motion.plan_stats
+        if not stats.get("searched"):
+            continue
+        assert stats["length_rad"] <= stats["searched_length_rad"] + 1e-9, motion.label
+        assert stats["length_rad"] >= stats["straight_rad"] - 1e-9, motion.label
+
+
+def test_similar_motions_start_from_the_first_ones_path(planned):
+    """On the column between conveyor and pallet every motion to and from the pallet goes round
+    the column: the later ones are tried on the first one's path before OMPL."""
+    if planned.cell.name != "clutter_column_mid":
+        pytest.skip("checked on the column between conveyor and pallet")
+    planners = [m.plan_stats.get("planner", "") for m in planned.motions]
+    assert any(p.startswith("example") for p in planners), planners
+
+
+def _wall_free(points: np.ndarray) -> bool:
+    """A wall x = 1 from y = -10 to y = 1.5 (a 2-D stand-in for an obstacle): every state of the
+    polyline, 0.01 apart, off it."""
+    states = subdivided(points, 0.01)
+    return bool(np.all((np.abs(states[:, 0] - 1.0) > 0.05) | (states[:, 1] > 1.5)))
+
+
+def test_a_shortcut_across_an_obstacle_is_not_taken():
+    """The only way round the wall is over its end: every shortcut is checked whole, so the
+    straight line through the wall is never taken and the path keeps its detour, only shorter."""
+    detour = np.array([[0.0, 0.0], [0.0, 2.0], [1.0, 3.0], [2.0, 2.0], [2.0, 0.0]])
+
+    def length(points: np.ndarray) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+    short = shortened(detour, _wall_free, _wall_free, length, 50, 12, np.random.default_rng(1))
+    assert _wall_free(short) and len(short) >= 3
+    assert np.allclose(short[0], detour[0]) and np.allclose(short[-1], detour[-1])
+    assert length(short) < length(detour)
+    assert np.max(short[:, 1]) > 1.5  # still over the wall's end
+    assert np.array_equal(without_needless_vertices(np.array([[0.0, 0.0], [2.0, 0.0]]), _wall_free),
+                          [[0.0, 0.0], [2.0, 0.0]])  # a straight piece is the path's own: kept as it is
+
+
+def test_a_motion_out_of_search_names_the_motion_the_bodies_and_the_settings():
+    from palplan.pipeline import plan
+
+    with pytest.raises(PlanningError, match=r"motion 2 \(grasp box 1 -> release box 1\).*within \d+ state checks"
+                                            r".*in the way of the straight line: .*column.*"
+                                            r"raise planner.max_state_checks"):
+        plan(str(ROOT / "cell" / "clutter_column_mid.toml"),
+             edits={"planner.max_state_checks": 20, "planner.roomy_state_checks": 0})
