@@ -260,3 +260,21 @@ class PathChecker:
 
     def states_free(self, states: np.ndarray) -> bool:
         return states_free(states, self.fine, self.levels)
+
+
+class LazyPathChecker:
+    """A PathChecker made on first use (its geometry data cost about a millisecond per margin):
+    for checks most motions never make, such as the shortcuts' room."""
+
+    def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
+        self._make = lambda: PathChecker(world, scene, room)
+        self._checker: PathChecker | None = None
+
+    @property
+    def calls(self) -> int:
+        return 0 if self._checker is None else self._checker.calls
+
+    def states_free(self, states: np.ndarray) -> bool:
+        if self._checker is None:
+            self._checker = self._make()
+        return self._checker.states_free(states)

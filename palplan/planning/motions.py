@@ -10,7 +10,7 @@ import numpy as np
 
 from palplan.cellfile.pattern import BoxTask, footprint_half, placed_box_name, rectangle_gaps
 from palplan.cellfile.schema import Cell
-from palplan.collision.fast import FastWorld
+from palplan.collision.fast import FastWorld, LazyPathChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
 from palplan.errors import UnreachableError
 from palplan.geometry import invert, make_pose, rot_z, translate
@@ -379,7 +379,7 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
     top_start = retreat.points[-1] if retreat is not None else start.q
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(plan.scenes["transit"])
-    roomy = world.path_checker(plan.scenes["transit"], cell.planner.shortcut_room)
+    roomy = LazyPathChecker(world, plan.scenes["transit"], cell.planner.shortcut_room)
     transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
                                   max_step, cell.planner.seed + plan.index, plan.label,
                                   _lifted_vias(cell, robot, subspace, ((start, top_start, retreat),
