@@ -153,7 +153,7 @@ SETTINGS: tuple[Setting, ...] = (
     S("planner.via_samples", 8, "", rounds(0),
       "points along OMPL's path tried as the shortened path's only via, or two (cheapest first)"),
     S("planner.shortcut_tries", 20, "", rounds(0), "random shortcuts tried on OMPL's path, each checked whole"),
-    S("planner.shortcut_room_m", 0.03, "m", number(min_value=0.0),
+    S("planner.shortcut_room_m", 0.06, "m", number(min_value=0.0),
       "the shortcuts keep this much more than the planner's margin where they can: room for the law's bow"),
     S("planner.roomy_state_checks", 20000, "", integer(0),
       "OMPL first looks this long for a transit with planner.shortcut_room_m to spare (0: never)"),
