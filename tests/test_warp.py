@@ -40,7 +40,7 @@ def test_a_held_transit_starts_within_the_box_limits_through_each_joints_lever(c
     differences of the tool tip along each free joint of the sub-space, at both line tops."""
     _, _, motion = held_motion
     subspace = level_subspace(cell, robot)
-    levers = _tip_levers(robot, motion)
+    levers = _tip_levers(robot, (motion.retreat.points[-1], motion.approach.points[-1]))
     measured = np.zeros(4)
     for line in (motion.retreat, motion.approach):
         x = subspace.reduced(line.points[-1])

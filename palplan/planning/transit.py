@@ -30,6 +30,7 @@ _PLANNERS = {"RRTConnect": og.RRTConnect, "RRT": og.RRT, "BKPIECE1": og.BKPIECE1
 # planners that check an edge only whole (checkMotion(a, b)): they take the row check below; the
 # KPIECE family asks where an edge stops being free, which OMPL's own discrete check answers
 _WHOLE_EDGE_PLANNERS = ("RRTConnect", "RRT", "PRM")
+_SLIVER_RAD = 1e-9  # the sampling range of an axis whose two ends (and margin) leave none
 
 
 class _RowMotionValidator(ob.MotionValidator):
@@ -199,8 +200,8 @@ def planning_bounds(robot: RobotModel, x_start: np.ndarray, x_goal: np.ndarray,
     for axis, margin in ((0, settings.a1_margin), (3, settings.a6_margin)):
         low, high = min(x_start[axis], x_goal[axis]) - margin, max(x_start[axis], x_goal[axis]) + margin
         lower[axis], upper[axis] = max(lower[axis], low), min(upper[axis], high)
-        if upper[axis] - lower[axis] < 1e-9:  # OMPL needs low < high: an axis that stays put gets a sliver
-            upper[axis] = lower[axis] + 1e-9
+        if upper[axis] - lower[axis] < _SLIVER_RAD:  # OMPL needs low < high
+            upper[axis] = lower[axis] + _SLIVER_RAD
     return lower, upper
 
 
