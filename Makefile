@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 THREE := node_modules/three/build/three.module.js
 
-.PHONY: plan test bench bench-optimise variants profile lint clean
+.PHONY: plan test bench bench-optimise variants clutter profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -32,11 +32,15 @@ bench: $(STAMP)
 
 # the same with the optimiser on (palplan plan --optimise): the default plan once, about two minutes
 bench-optimise: $(STAMP)
-	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 1 --long-pallets 0 --optimise --out out/optimise
+	$(BIN)/python -m palplan.bench --cell cell/default.toml --repeat 1 --long-pallets 0 --clutter "" --optimise --out out/optimise
 
 # the default cell and its variants (cell/variants.toml): durations and their total
 variants: $(STAMP)
 	$(BIN)/python -m palplan.bench.variants cell/variants.toml
+
+# the default cell and the cluttered cells (cell/clutter_variants.toml): durations, planning stages
+clutter: $(STAMP)
+	$(BIN)/python -m palplan.bench.variants cell/clutter_variants.toml
 
 # one plan of the default cell in one process (PALPLAN_WORKERS=1: the child's share shows too)
 profile: $(STAMP) $(THREE)

@@ -23,6 +23,7 @@ from pathlib import Path
 from palplan import __version__
 from palplan.bench.baseline import run_report_controller
 from palplan.bench.bounds import line_aware_bound, physical_bound
+from palplan.bench.clutter import clutter_figures, print_clutter
 from palplan.bench.path_bound import path_bound
 from palplan.bench.shift import print_shift, shift_figures
 from palplan.bench.targets import load_targets, target_rows
@@ -199,6 +200,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="with the cell's optimiser on (palplan plan --optimise)")
     parser.add_argument("--shift-cell", default="cell/shift.toml", help="the production shift's cell")
     parser.add_argument("--shift-hours", type=float, default=8.0, help="hours of the production shift (0: skip it)")
+    parser.add_argument("--clutter", default="cell/clutter_variants.toml",
+                        help="the cluttered cells' variants file ('': skip them)")
     parser.add_argument("--targets", default="cell/benchmark.toml",
                         help="the targets and the other planners' figures the results are held against")
     args = parser.parse_args(argv)
@@ -217,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.shift_hours > 0 and not args.optimise:
         figures["production_shift"] = shift_figures(args.shift_cell, args.shift_hours)
         print_shift(figures["production_shift"])
+    if args.clutter:
+        figures["clutter"] = clutter_figures(args.clutter, max(1, args.repeat))
+        print_clutter(figures["clutter"], targets)
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
     print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:
