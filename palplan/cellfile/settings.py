@@ -164,7 +164,7 @@ SETTINGS: tuple[Setting, ...] = (
     S("timing.max_attempts", 12, "", rounds(1), "retries with the offending piece slowed"),
     S("timing.line_top_fractions", [1.0, 0.75, 0.5, 0.25], "", FRACTIONS,
       "speeds tried where a vertical line meets the transit, of the highest (each line its own)"),
-    S("timing.via_fractions", [0.6], "", FRACTIONS,
+    S("timing.via_fractions", [0.6, 0.3, 0.15], "", FRACTIONS,
       "speeds tried through a transit's corner, of the highest in its direction"),
     S("timing.line_extensions_m", [0.05, 0.10], "m", LENGTHS,
       "the lines also tried this much longer, straight across between them ([]: none)"),
