@@ -71,3 +71,15 @@ def test_a_line_top_inside_the_margin_is_reported_with_the_bodies_and_the_margin
                                             r"the planner's margin of 18 mm \(motion.clearance_min_m plus "
                                             r"planner.padding_m\)"):
         plan(str(cell_copy))
+
+
+def test_a_seed_of_0_is_refused_naming_the_setting():
+    """OMPL ignores setSeed(0) once it has drawn numbers in the process: motion 0 would plan
+    differently in one process than in another."""
+    from palplan.cellfile.load import load_cell
+    from palplan.errors import CellError
+    from tests.conftest import DEFAULT_CELL
+
+    with pytest.raises(CellError) as info:
+        load_cell(DEFAULT_CELL, {"planner.seed": 0})
+    assert info.value.field == "planner.seed"

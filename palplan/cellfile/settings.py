@@ -135,7 +135,7 @@ SETTINGS: tuple[Setting, ...] = (
     S("ik.position_tolerance_m", 1.0e-6, "m", number(positive=True), "accepted position error of a solution"),
     S("ik.orientation_tolerance_deg", 0.01, "deg", number(positive=True), "accepted orientation error of a solution"),
     # OMPL's transits, checked in a world inflated by the clearance plus the padding
-    S("planner.seed", 1, "", integer(0), "seed of the sampling planner (motion k uses seed + k)"),
+    S("planner.seed", 1, "", integer(1), "seed of the sampling planner (motion k uses seed + k; OMPL ignores 0)"),
     S("planner.algorithm", "RRTConnect", "", _choice(ALGORITHMS), "OMPL planner"),
     S("planner.time_budget_s", 10.0, "s", number(positive=True), "wall time at most per transit query"),
     S("planner.max_state_checks", 200000, "", integer(1), "state checks at most per transit query (deterministic)"),

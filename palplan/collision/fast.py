@@ -282,8 +282,8 @@ class PathChecker:
 
 
 class LazyPathChecker:
-    """A PathChecker made on first use (its geometry data cost about a millisecond per margin):
-    for checks most motions never make, such as the shortcuts' room."""
+    """A PathChecker made on first use (its geometry data are costly to make): for checks most
+    motions never make, such as the shortcuts' room."""
 
     def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
         self._make = lambda: PathChecker(world, scene, room)

@@ -292,7 +292,6 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
     return planned_motions(cell, robot, subspace, plans, world, max_step, lines)
 
 
-
 def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plans: list[MotionPlan],
                     world: FastWorld, max_step: float, lines: Lines) -> list[MotionPath]:
     """The path of every motion planned (a motion that reuses an earlier one takes its path)."""
@@ -427,8 +426,8 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
             rise = highest + lift - state.tool_pose[2, 3]  # above this rest pose
             if rise <= length + 1e-6:
                 continue  # already there: the line top itself is the via
-            # Newton steps in the sub-space from the line top: the same pose as the IK's, in a
-            # fraction of its time (most lifts of a cluttered cell are tried and not free)
+            # Newton steps in the sub-space from the line top: the same pose as the IK's, quicker
+            # (a lift is often tried and found not free)
             via = settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, rise]))],
                           cell.ik.position_tolerance, cell.ik.orientation_tolerance)
             if via is None:

@@ -131,11 +131,16 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     def short(points: np.ndarray, planner: str) -> tuple[np.ndarray, dict]:
         shortcut_began, shortcut_checks = time.perf_counter(), count()
         stats.update(searched=True, searched_length_rad=path_length(points))
+        searched = points
         points = shortened(points, free_polyline, roomy_polyline, cost, settings.shortcut_tries, settings.via_samples,
                            np.random.default_rng(seed))
         stats.update(shortcut_s=time.perf_counter() - shortcut_began, shortcut_checks=count() - shortcut_checks)
-        if not free_polyline(points):
-            raise PlanningError(f"{label}: the shortened path failed the re-check")
+        if not free_polyline(points):  # a kept stretch split into states no shortcut checked
+            stats["shortening_refused"] = True
+            if not free_polyline(searched):
+                raise PlanningError(f"{label}: the searched path failed its re-check: "
+                                    f"{_in_the_way(searched, subspace, max_step, valid_reduced, why_not)}")
+            points = searched
         return done(points, planner)
 
     # the straight line is the shortest transit: take it when it is free
@@ -171,6 +176,8 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                count, budget)
             stats["roomy"] = valid is valid_roomy
             break
+        except OutOfTime:
+            raise
         except PlanningError as error:
             if number == len(tries):
                 raise PlanningError(f"{error}; in the way of the straight line: "
@@ -179,6 +186,10 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                     "planner.a1_margin_deg / planner.a6_margin_deg") from None
     stats.update(ompl_s=time.perf_counter() - ompl_began, ompl_checks=count() - ompl_checks)
     return short(path, settings.algorithm)
+
+
+class OutOfTime(PlanningError):
+    """A search ended by the wall clock (planner.time_budget_s) before its check budget."""
 
 
 def _in_the_way(line: np.ndarray, subspace: LevelSubspace, max_step: float,
@@ -243,6 +254,11 @@ def _ompl_solve(lower: np.ndarray, upper: np.ndarray, x_start: np.ndarray, x_goa
     stop = ob.PlannerTerminationCondition(
         lambda: calls() - first >= budget or time.perf_counter() > deadline)
     setup.solve(stop)
+    if not setup.haveExactSolutionPath() and calls() - first < budget:
+        # the clock, not the check budget, ended it: another machine's speed, another result
+        raise OutOfTime(f"{label}: {settings.algorithm} stopped by its clock after {settings.time_budget} s "
+                        f"(planner.time_budget_s) within {calls() - first} of its {budget} state checks; the "
+                        "result would depend on the machine's speed: raise planner.time_budget_s")
     if not setup.haveExactSolutionPath():
         raise PlanningError(f"{label}: {settings.algorithm} found no collision-free transit within "
                             f"{calls() - first} state checks ({settings.time_budget} s budget)")

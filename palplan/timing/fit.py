@@ -109,8 +109,8 @@ def transit_bounds(robot: RobotModel, cell: Cell, tops: tuple[np.ndarray, np.nda
                         robot.jerk_limit[free] * scale)
     if not holding:
         return joint
-    # the fit then measures the box itself (from the joints' limits alone, most held candidates
-    # slowed past the best law)
+    # the fit then measures the box itself (from the joints' limits alone, a held candidate
+    # would start too quick for the box and be slowed, fit after fit)
     lever = _tip_levers(robot, tops)
     return JointBounds(joint.velocity, np.minimum(joint.acceleration, cell.motion.box_acceleration_max * scale / lever),
                        np.minimum(joint.jerk, cell.motion.box_jerk_max * scale / lever))
