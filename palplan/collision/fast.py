@@ -220,6 +220,8 @@ def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[Fa
     check of their own, so roomy stretches cost about one check in 2 reach + 1. Levels come
     widest first; where one fails, it is not tried again within its reach (it is tight there)."""
     count = len(states)
+    if count == 1:
+        return fine.valid(states[0])  # one state proves nothing around it: the plain check alone
     proven = np.zeros(count, dtype=bool)
     # a path that collides mostly does so over a stretch (a bulge into an obstacle): a sparse
     # screen finds it in a fraction of the checks; the states it finds free need no other check
