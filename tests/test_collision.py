@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import coal
 import fcl
 import numpy as np
 import pytest
@@ -96,7 +97,7 @@ class _Distance:
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-1.0, 11.0), max_size=4), st.integers(0, 4), st.integers(2, 400))
 def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, reach, count):
-    from palplan.collision.fast import states_free
+    from palplan.collision.fast import first_not_free, states_free
 
     step = 10.0 / count  # neighbours are one step of motion apart
     states = (np.arange(count + 1) * step)[:, None]
@@ -109,6 +110,9 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
         assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
     wide = _Distance(obstacles, 0.3 + 4 * reach * step)  # a wider level first: the same verdict
     assert states_free(states, fine, [(wide, 4 * reach), (coarse, reach)]) == every
+    # the state it names is one that is not free
+    at = first_not_free(states, fine, [(wide, 4 * reach), (coarse, reach)])
+    assert (at < 0) == every and (every or not fine.valid(states[at]))
 
 
 def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
@@ -251,3 +255,69 @@ def test_no_cylinder_pair_is_read_further_apart_than_its_surfaces(robot, cell, f
                 sampled = float(cKDTree(surface(prim_b, obj_b)).query(surface(prim_a, obj_a))[0].min())
                 if sampled > 0.005:  # apart: the sampled distance is an upper bound on the true one
                     assert pairs[(a, b)] <= sampled + 1e-5, (a, b)  # GJK's own tolerance: microns
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_a_pairs_step_share_bounds_its_bodies_relative_motion(robot, cell, seed, reduced_rule):
+    """FastWorld.step_shares: in a step that moves no robot point more than the check step (in
+    the level sub-space or in all six joints), no point of a pair's moving body (inflated) moves
+    more than its share of that step in the other body's frame, measured by pinocchio's
+    placements of random points of the body."""
+    import pinocchio as pin
+
+    from palplan.collision.fast import FastWorld
+    from palplan.collision.shapes import link_primitives
+    from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
+
+    margin = 0.018
+    world = FastWorld(cell, robot, margin, box_tasks(cell, 2))
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+    subspace = level_subspace(cell, robot)
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(robot.lower, robot.upper)
+    if reduced_rule:
+        q = subspace.project(q)
+        dx = rng.normal(size=4)
+        dx *= world.check_step / reduced_step_factor(radii) / np.linalg.norm(dx)
+        q_next = q + subspace.full_rates(dx)[0]
+    else:
+        dq = rng.normal(size=6)
+        q_next = q + dq * world.check_step / np.linalg.norm(radii) / np.linalg.norm(dq)
+    model, geometry = robot.model, world.geometry
+    placements = []
+    for config in (q, q_next):
+        data, geometry_data = model.createData(), pin.GeometryData(geometry)
+        pin.forwardKinematics(model, data, config)
+        pin.updateGeometryPlacements(model, data, geometry, geometry_data)
+        placements.append((data, geometry_data))
+    objects_of: dict[str, list[int]] = {}
+    for k, obj in enumerate(geometry.geometryObjects):
+        objects_of.setdefault(obj.name.split("#")[0], []).append(k)
+    tightest = 0.0
+    for pair, share in zip(world.pairs, world.step_shares):
+        moving, other = pair.body, pair.other
+        joint = {name: geometry.geometryObjects[objects_of[name][0]].parentJoint for name in (moving, other)}
+        if pair.kind == "self" and joint[moving] < joint[other]:
+            moving, other = other, moving
+        frame_joint = 0 if pair.kind == "cell" else joint[other]
+        for k in objects_of[moving]:
+            shape = geometry.geometryObjects[k].geometry
+            if isinstance(shape, coal.Box):
+                reach = float(np.linalg.norm(shape.halfSide))
+            elif isinstance(shape, coal.Cylinder):
+                reach = float(np.hypot(shape.radius, shape.halfLength))
+            else:
+                reach = float(shape.radius)
+            # points on the inflated shape's bounding sphere: the farthest it reaches
+            directions = rng.normal(size=(16, 3))
+            points = directions / np.linalg.norm(directions, axis=1)[:, None] * (reach + margin)
+            seen = []
+            for data, geometry_data in placements:
+                reference = data.oMi[frame_joint].inverse() * geometry_data.oMg[k]
+                seen.append(points @ reference.rotation.T + reference.translation)
+            moved = float(np.max(np.linalg.norm(seen[1] - seen[0], axis=1)))
+            assert moved <= share * world.check_step * (1.0 + 1e-9) + 1e-12, (pair, share, moved)
+            tightest = max(tightest, moved / world.check_step)
+    assert tightest > 0.05  # the step moved the bodies: the bound was put to the test

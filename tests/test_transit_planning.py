@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from palplan.errors import PlanningError
 from palplan.planning.subspace import level_subspace
@@ -83,3 +85,21 @@ def test_a_seed_of_0_is_refused_naming_the_setting():
     with pytest.raises(CellError) as info:
         load_cell(DEFAULT_CELL, {"planner.seed": 0})
     assert info.value.field == "planner.seed"
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4), min_size=2, max_size=6),
+       st.floats(0.01, 0.5))
+def test_each_subdivided_state_is_named_with_its_own_segment(points, max_step):
+    """The planner learns which segment a state found not free lies on (so that it is not
+    checked again): the state lies on that segment, between its two ends."""
+    from palplan.planning.transit import _segment_of, subdivided
+
+    points = np.array(points)
+    states = subdivided(points, max_step)
+    for index, state in enumerate(states):
+        k = _segment_of(points, max_step, index)
+        a, b = points[k], points[k + 1]
+        along = b - a
+        share = float(np.clip((state - a) @ along / max(along @ along, 1e-300), 0.0, 1.0))
+        assert np.linalg.norm(a + share * along - state) < 1e-9

@@ -20,7 +20,7 @@ from palplan.collision.shapes import link_primitives
 from palplan.errors import PlanningError
 from palplan.pipeline import PlanResult, plan
 from palplan.planning.subspace import displacement_bounds, level_subspace, reduced_step_factor
-from palplan.planning.transit import plan_transit
+from palplan.planning.transit import TransitChecks, plan_transit
 from palplan.timing.fit import transit_bounds
 
 REFERENCE_SEEDS = 4  # OMPL seeds of the reference search per searched transit (the plan's own seed is not one)
@@ -103,10 +103,10 @@ def _reference_length(result: PlanResult, motion, subspace, world: FastWorld, ma
     settings = replace(cell.planner, shortcut_tries=REFERENCE_TRIES)
     for k in range(1, REFERENCE_SEEDS + 1):
         try:
-            _, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, settings, max_step,
-                                    cell.planner.seed + REFERENCE_SEED_STRIDE * k, "reference", (), checker.states_free,
-                                    checker.why_not, lambda: checker.calls + roomy.calls, roomy.states_free, (),
-                                    bounds)
+            checks = TransitChecks(checker.valid, checker.first_not_free, checker.why_not,
+                                   lambda: checker.calls + roomy.calls, roomy.first_not_free)
+            _, stats = plan_transit(robot, subspace, top_start, top_end, checks, settings, max_step,
+                                    cell.planner.seed + REFERENCE_SEED_STRIDE * k, "reference", bounds=bounds)
         except PlanningError:
             continue
         best = min(best, stats["length_rad"], stats.get("searched_length_rad", math.inf))

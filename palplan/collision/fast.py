@@ -131,9 +131,7 @@ class FastWorld:
                 self.pairs.append(pair)
         # the share of a step's motion bound (check_step) two robot bodies can move relative to
         # each other: only the joints between them move one in the other's frame
-        shares = _relative_step_shares(robot, cell, margin)
-        self.step_shares = [1.0 if p.kind == "cell" else shares[min(joint_of[p.body], joint_of[p.other])]
-                            for p in self.pairs]
+        self.step_shares = _pair_step_shares(robot, cell, margin, prims, joint_of, self.pairs)
 
     def checker(self, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> FastChecker:
         return FastChecker(self, scene, extra_margin, room)
@@ -142,18 +140,31 @@ class FastWorld:
         return PathChecker(self, scene, room)
 
 
-def _relative_step_shares(robot: RobotModel, cell: Cell, margin: float) -> list[float]:
-    """Per joint j (0: the base), the most a body past it can move relative to a body on j, as a
-    share of the most any robot point moves (the joints' step bound, displacement_bounds): the
-    larger share of the two step rules, in the level sub-space (planner) and in all six joints
-    (the optimiser's laws)."""
-    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+def _pair_step_shares(robot: RobotModel, cell: Cell, margin: float, prims: dict[str, list[Primitive]],
+                      joint_of: dict[str, int], pairs: list[_Pair]) -> list[float]:
+    """Per pair, the most its moving body can move relative to the other body, as a share of the
+    most any robot point moves (the joints' step bound, displacement_bounds): only the joints
+    between the two bodies move one in the other's frame (all of them against the cell), and only
+    the moving body's own points count. The larger share of the two step rules, in the level
+    sub-space (planner) and in all six joints (the optimiser's laws)."""
+    all_prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, all_prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+    own: dict[str, np.ndarray] = {}  # each moving body's own displacement bounds
+
+    def body_radii(body: str) -> np.ndarray:
+        if body not in own:
+            own[body] = (displacement_bounds(robot, {}, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+                         if body == HELD_BOX else displacement_bounds(robot, {body: prims[body]}, 0.0, "", margin))
+        return own[body]
+
     shares = []
-    for joint in range(robot.dof + 1):
-        past = np.array([float(i + 1 > joint) for i in range(robot.dof)])  # the joints that move one in the other
-        reduced = reduced_step_factor(radii * past) / reduced_step_factor(radii)
-        full = float(np.linalg.norm(radii * past) / np.linalg.norm(radii))
+    for pair in pairs:
+        fixed_joint = 0 if pair.kind == "cell" else min(joint_of[pair.body], joint_of[pair.other])
+        moving = pair.body if pair.kind == "cell" or joint_of[pair.body] >= joint_of[pair.other] else pair.other
+        past = np.array([float(i + 1 > fixed_joint) for i in range(robot.dof)])  # the joints between
+        moved = body_radii(moving) * past
+        reduced = reduced_step_factor(moved) / reduced_step_factor(radii)
+        full = float(np.linalg.norm(moved) / np.linalg.norm(radii))
         shares.append(max(reduced, full))
     return shares
 
@@ -214,21 +225,27 @@ class FastChecker:
 
 
 def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]]) -> bool:
-    """Whether every state is free for `fine`, where neighbours are close enough that `fine`'s
-    margin covers the motion between them. A state free for a level's checker (a margin larger
-    by at least `reach` such motions) proves its `reach` neighbours on either side without a
-    check of their own, so roomy stretches cost about one check in 2 reach + 1. Levels come
-    widest first; where one fails, it is not tried again within its reach (it is tight there)."""
+    """Whether every state is free for `fine` (first_not_free finds none)."""
+    return first_not_free(states, fine, levels) < 0
+
+
+def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]]) -> int:
+    """The index of the first state found not free for `fine`, or -1 when every state is free,
+    where neighbours are close enough that `fine`'s margin covers the motion between them. A
+    state free for a level's checker (a margin larger by at least `reach` such motions) proves
+    its `reach` neighbours on either side without a check of their own, so roomy stretches cost
+    about one check in 2 reach + 1. Levels come widest first; where one fails, it is not tried
+    again within its reach (it is tight there)."""
     count = len(states)
     if count == 1:
-        return fine.valid(states[0])  # one state proves nothing around it: the plain check alone
+        return 0 if not fine.valid(states[0]) else -1  # one state proves nothing around it: the plain check
     proven = np.zeros(count, dtype=bool)
     # a path that collides mostly does so over a stretch (a bulge into an obstacle): a sparse
     # screen finds it in a fraction of the checks; the states it finds free need no other check
     screen = np.arange(_SCREEN // 2, count, _SCREEN)
     for k in screen:
         if not fine.valid(states[k]):
-            return False
+            return int(k)
     proven[screen] = True
     levels = [(checker, reach) for checker, reach in levels if reach > 0]
     tight_until = [-1] * len(levels)  # per level: it failed near here, up to this state
@@ -250,10 +267,10 @@ def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[Fa
             anchor = min(index + narrowest, count - 1)
             for k in range(index, anchor + 1):
                 if not proven[k] and not fine.valid(states[k]):
-                    return False
+                    return k
             proven[index:anchor + 1] = True
             index = anchor + 1
-    return True
+    return -1
 
 
 class PathChecker:
@@ -282,6 +299,9 @@ class PathChecker:
     def states_free(self, states: np.ndarray) -> bool:
         return states_free(states, self.fine, self.levels)
 
+    def first_not_free(self, states: np.ndarray) -> int:
+        return first_not_free(states, self.fine, self.levels)
+
 
 class LazyPathChecker:
     """A PathChecker made on first use (its geometry data are costly to make): for checks most
@@ -295,7 +315,7 @@ class LazyPathChecker:
     def calls(self) -> int:
         return 0 if self._checker is None else self._checker.calls
 
-    def states_free(self, states: np.ndarray) -> bool:
+    def first_not_free(self, states: np.ndarray) -> int:
         if self._checker is None:
             self._checker = self._make()
-        return self._checker.states_free(states)
+        return self._checker.first_not_free(states)

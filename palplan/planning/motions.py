@@ -19,7 +19,7 @@ from palplan.parallel import SharedWork
 from palplan.planning.approach import extended_line, line_heights, vertical_line
 from palplan.planning.similar import Kind, examples_for, leaders_and_followers
 from palplan.planning.subspace import LevelSubspace, settled
-from palplan.planning.transit import plan_transit
+from palplan.planning.transit import TransitChecks, plan_transit
 from palplan.robot.kinematics import tool_pose, tool_poses, wrist_reach
 from palplan.robot.model import RobotModel
 from palplan.timing.fit import transit_bounds
@@ -304,6 +304,10 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     leaders, followers = leaders_and_followers(unique, _kind)
     paths = dict(zip((p.index for p in leaders), SharedWork(lambda p: planned(p, []), leaders).results()))
     searched = {_kind(p): paths[p.index].transit for p in leaders if paths[p.index].plan_stats.get("searched")}
+    # the followers furthest from their leader first: their example is the least likely to fit, and
+    # a search is the longest work (started last, one core would finish it alone)
+    leader_of = {_kind(p): p for p in leaders}
+    followers = sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)]))
     paths |= dict(zip((p.index for p in followers), SharedWork(
         lambda p: planned(p, examples_for(_kind(p), searched)), followers).results()))
     motions: list[MotionPath] = []
@@ -315,6 +319,11 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
                                    scenes=p.scenes, plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0},
                                    reuses=p.reuses))
     return motions
+
+
+def _ends_apart(plan: MotionPlan, other: MotionPlan) -> float:
+    """How far apart two motions' rest states are, start to start plus end to end (rad)."""
+    return float(np.linalg.norm(plan.start.q - other.start.q) + np.linalg.norm(plan.end.q - other.end.q))
 
 
 @dataclass(frozen=True)
@@ -399,13 +408,13 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(plan.scenes["transit"])
     roomy = LazyPathChecker(world, plan.scenes["transit"], cell.planner.shortcut_room)
-    transit, stats = plan_transit(robot, subspace, top_start, top_end, checker.valid, cell.planner,
+    checks = TransitChecks(checker.valid, checker.first_not_free, checker.why_not,
+                           lambda: checker.calls + roomy.calls, roomy.first_not_free)
+    transit, stats = plan_transit(robot, subspace, top_start, top_end, checks, cell.planner,
                                   max_step, cell.planner.seed + plan.index, plan.label,
                                   _lifted_vias(cell, robot, subspace, ((start, top_start, retreat),
                                                                        (end, top_end, approach))),
-                                  checker.states_free, checker.why_not, lambda: checker.calls + roomy.calls,
-                                  roomy.states_free, examples,
-                                  transit_bounds(robot, cell, (top_start, top_end), plan.held is not None))
+                                  examples, transit_bounds(robot, cell, (top_start, top_end), plan.held is not None))
     stats["checks"] = checker.calls + roomy.calls
     return MotionPath(label=plan.label, start=start, end=end, held=plan.held, retreat=retreat, transit=transit,
                       approach=approach, scenes=plan.scenes, plan_stats=stats, longer_lines=longer_lines)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from ompl import base as ob
@@ -59,14 +60,24 @@ def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, m
     return all(is_valid(x) for x in subdivided(points, max_step))
 
 
+@dataclass(frozen=True)
+class TransitChecks:
+    """One scene's checks for a transit query, on 6-D configurations of the sub-space."""
+
+    valid: Callable[[np.ndarray], bool]  # one state free within the planner's margin
+    # a row of states no more than the check step apart: the index of the first found not free,
+    # or -1 (the polylines and OMPL's edges are checked so when given, else state by state)
+    first_not_free: Callable[[np.ndarray], int] | None = None
+    why_not: Callable[[np.ndarray], str] | None = None  # what is in the way at a state, for errors
+    calls: Callable[[], int] | None = None  # the state checks made so far, if not only those made here
+    # as first_not_free, with room to spare (planner.shortcut_room_m), for the shortcuts
+    roomy_first_not_free: Callable[[np.ndarray], int] | None = None
+
+
 def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, goal: np.ndarray,
-                 is_valid_full: Callable[[np.ndarray], bool], settings: PlannerSettings,
+                 checks: TransitChecks | Callable[[np.ndarray], bool], settings: PlannerSettings,
                  max_step: float, seed: int, label: str,
                  preferred: Iterable[np.ndarray] = (),
-                 states_free: Callable[[np.ndarray], bool] | None = None,
-                 why_not: Callable[[np.ndarray], str] | None = None,
-                 calls: Callable[[], int] | None = None,
-                 roomy_free: Callable[[np.ndarray], bool] | None = None,
                  examples: Sequence[np.ndarray] = (),
                  bounds: JointBounds | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
@@ -75,15 +86,16 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     of similar transits searched before), else OMPL's; the last two shortened (every shortcut
     checked whole).
 
-    max_step: the reduced-space step (rad, 2-norm) between checked states. states_free, if given,
-    checks a whole row of such states (6-D) at once, for the polylines and OMPL's edges. calls:
-    the state checks made so far (the check budget's count), if not only those made here.
-    roomy_free: as states_free, with room to spare (planner.shortcut_room_m), for the shortcuts.
-    bounds: the free joints' bounds the time law starts from, for the shortcuts' measure of time
-    (the joints' limits if not given).
+    checks: the scene's checks (or one state's check alone). max_step: the reduced-space step
+    (rad, 2-norm) between checked states. bounds: the free joints' bounds the time law starts
+    from, for the shortcuts' measure of time (the joints' limits if not given).
     stats: the way taken (searched: OMPL's or an example's), the checks, the time, and the path's
     length against the straight line's and the searched one's before shortening (rad, reduced).
     """
+    if not isinstance(checks, TransitChecks):
+        checks = TransitChecks(checks)
+    is_valid_full, why_not, calls = checks.valid, checks.why_not, checks.calls
+    states_rows, roomy_rows = checks.first_not_free, checks.roomy_first_not_free
     a5_low, a5_high = robot.lower[4], robot.upper[4]
     counted = [0]
 
@@ -94,14 +106,35 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
             return False
         return bool(is_valid_full(q))
 
-    def free_polyline(points: np.ndarray, rows: Callable[[np.ndarray], bool] | None = states_free) -> bool:
+    # segments found free or not, by their two ends: a segment is split into the same states
+    # whatever polyline it is part of, so it is never checked twice (free with room is free; not
+    # free is not free with room)
+    free_known: set[bytes] = set()
+    roomy_known: set[bytes] = set()
+    blocked: set[bytes] = set()
+    roomy_blocked: set[bytes] = set()
+
+    def free_polyline(points: np.ndarray, rows: Callable[[np.ndarray], int] | None = states_rows) -> bool:
         if rows is None:
             return polyline_valid(valid_reduced, points, max_step)
-        states = subspace.full_many(subdivided(points, max_step))
-        return bool(np.all((states[:, 4] >= a5_low) & (states[:, 4] <= a5_high)) and rows(states))
+        roomy = rows is roomy_rows
+        keys = [points[k].tobytes() + points[k + 1].tobytes() for k in range(len(points) - 1)]
+        if any(key in blocked or (roomy and key in roomy_blocked) for key in keys):
+            return False
+        unknown = [k for k, key in enumerate(keys) if key not in roomy_known and (roomy or key not in free_known)]
+        for first, last in _runs(unknown):  # each run of consecutive unknown segments as one row
+            run = points[first:last + 2]
+            states = subspace.full_many(subdivided(run, max_step))
+            outside = np.flatnonzero((states[:, 4] < a5_low) | (states[:, 4] > a5_high))
+            at = int(outside[0]) if len(outside) else rows(states)
+            if at >= 0:
+                (roomy_blocked if roomy else blocked).add(keys[first + _segment_of(run, max_step, at)])
+                return False
+        (roomy_known if roomy else free_known).update(keys)
+        return True
 
     def roomy_polyline(points: np.ndarray) -> bool:
-        return free_polyline(points, roomy_free) if roomy_free is not None else free_polyline(points)
+        return free_polyline(points, roomy_rows) if roomy_rows is not None else free_polyline(points)
 
     x_start, x_goal = subspace.reduced(start), subspace.reduced(goal)
     for name, x in (("start", x_start), ("goal", x_goal)):
@@ -161,12 +194,12 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     def valid_roomy(x: np.ndarray) -> bool:
         counted[0] += 1
         q = subspace.full(x)
-        return bool(a5_low <= q[4] <= a5_high and roomy_free is not None and roomy_free(q[None]))
+        return bool(a5_low <= q[4] <= a5_high and roomy_rows is not None and roomy_rows(q[None]) < 0)
 
     # first with room to spare (the law then passes its vias at speed without touching), within
     # a smaller budget; then within the planner's margin alone
     tries = [(valid_roomy, roomy_polyline, settings.roomy_state_checks)] if (
-        roomy_free is not None and settings.roomy_state_checks > 0
+        roomy_rows is not None and settings.roomy_state_checks > 0
         and valid_roomy(x_start) and valid_roomy(x_goal)) else []
     tries.append((valid_reduced, free_polyline, settings.max_state_checks))
     for number, (valid, edges, budget) in enumerate(tries, start=1):
@@ -186,6 +219,24 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                     "planner.a1_margin_deg / planner.a6_margin_deg") from None
     stats.update(ompl_s=time.perf_counter() - ompl_began, ompl_checks=count() - ompl_checks)
     return short(path, settings.algorithm)
+
+
+def _segment_of(points: np.ndarray, max_step: float, index: int) -> int:
+    """Which segment of the polyline the state `index` of subdivided(points, max_step) lies on
+    (a vertex: the segment that ends there)."""
+    parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(points, axis=0), axis=1) / max_step).astype(int))
+    return int(np.searchsorted(np.cumsum(parts), index, side="left")) if index > 0 else 0
+
+
+def _runs(indices: list[int]) -> list[tuple[int, int]]:
+    """The runs of consecutive numbers in a sorted list, as (first, last)."""
+    runs: list[tuple[int, int]] = []
+    for k in indices:
+        if runs and runs[-1][1] == k - 1:
+            runs[-1] = (runs[-1][0], k)
+        else:
+            runs.append((k, k))
+    return runs
 
 
 class OutOfTime(PlanningError):
