@@ -152,7 +152,7 @@ SETTINGS: tuple[Setting, ...] = (
       "OMPL samples A6 within the transit's two ends widened by this: A6's turn is the box's"),
     S("planner.via_samples", 8, "", rounds(0),
       "points along OMPL's path tried as the shortened path's only via, or two (cheapest first)"),
-    S("planner.shortcut_tries", 20, "", rounds(0), "random shortcuts tried on OMPL's path, each checked whole"),
+    S("planner.shortcut_tries", 12, "", rounds(0), "random shortcuts tried on OMPL's path, each checked whole"),
     S("planner.shortcut_room_m", 0.06, "m", number(min_value=0.0),
       "the shortcuts keep this much more than the planner's margin where they can: room for the law's bow"),
     S("planner.roomy_state_checks", 20000, "", integer(0),

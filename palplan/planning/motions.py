@@ -302,14 +302,20 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
 
     # the first motion of each kind first; a path it had to search is tried for the others
     leaders, followers = leaders_and_followers(unique, _kind)
+    # a leader no follower takes an example from (a kind of its own, such as the last motion
+    # home) waits for nothing and is planned with the followers
+    wanted = {kind for p in followers for kind in (_kind(p), _kind(p)[::-1])}
+    alone = [p for p in leaders if _kind(p) not in wanted]
+    leaders = [p for p in leaders if _kind(p) in wanted]
     paths = dict(zip((p.index for p in leaders), SharedWork(lambda p: planned(p, []), leaders).results()))
     searched = {_kind(p): paths[p.index].transit for p in leaders if paths[p.index].plan_stats.get("searched")}
     # the followers furthest from their leader first: their example is the least likely to fit, and
     # a search is the longest work (started last, one core would finish it alone)
     leader_of = {_kind(p): p for p in leaders}
-    followers = sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)]))
-    paths |= dict(zip((p.index for p in followers), SharedWork(
-        lambda p: planned(p, examples_for(_kind(p), searched)), followers).results()))
+    rest = sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)])) + alone
+    following = {p.index for p in followers}
+    paths |= dict(zip((p.index for p in rest), SharedWork(
+        lambda p: planned(p, examples_for(_kind(p), searched) if p.index in following else []), rest).results()))
     motions: list[MotionPath] = []
     for p in plans:
         if p.reuses is None:
