@@ -95,8 +95,9 @@ class _Distance:
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-1.0, 11.0), max_size=4), st.integers(0, 4), st.integers(2, 400))
-def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, reach, count):
+@given(st.lists(st.floats(-1.0, 11.0), max_size=4), st.integers(0, 4), st.integers(2, 400),
+       st.sampled_from([0, 1, 7, 32]))
+def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, reach, count, screen):
     from palplan.collision.fast import first_not_free, states_free
 
     step = 10.0 / count  # neighbours are one step of motion apart
@@ -105,27 +106,27 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
     coarse = _Distance(obstacles, 0.3 + reach * step)
     every = all(fine.valid(s) for s in states)
     fine.calls = 0
-    assert states_free(states, fine, [(coarse, reach)]) == every
+    assert states_free(states, fine, [(coarse, reach)], screen) == every
     if every and not obstacles:
         assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
     wide = _Distance(obstacles, 0.3 + 4 * reach * step)  # a wider level first: the same verdict
-    assert states_free(states, fine, [(wide, 4 * reach), (coarse, reach)]) == every
+    assert states_free(states, fine, [(wide, 4 * reach), (coarse, reach)], screen) == every
     # the state it names is one that is not free
-    at = first_not_free(states, fine, [(wide, 4 * reach), (coarse, reach)])
+    at = first_not_free(states, fine, [(wide, 4 * reach), (coarse, reach)], screen)
     assert (at < 0) == every and (every or not fine.valid(states[at]))
 
 
 def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
     """A candidate transit that bulges into an obstacle collides over many neighbouring states:
     the sparse screen finds it without the states before it being checked one by one."""
-    from palplan.collision.fast import _SCREEN, states_free
+    from palplan.collision.fast import states_free
 
-    count = 1000
+    screen, count = 32, 1000
     states = (np.arange(count + 1) * 0.01)[:, None]  # 0 .. 10
     fine = _Distance(np.linspace(8.0, 9.0, 21), 0.3)  # the last fifth of the path collides
     coarse = _Distance(fine.obstacles, 0.3 + 2 * 0.01)
-    assert not states_free(states, fine, [(coarse, 2)])
-    assert fine.calls + coarse.calls <= count // _SCREEN + 1
+    assert not states_free(states, fine, [(coarse, 2)], screen)
+    assert fine.calls + coarse.calls <= count // screen + 1
 
 
 @settings(max_examples=60, deadline=None)

@@ -153,6 +153,8 @@ class PlannerSettings:
     range: float
     padding: float
     check_step: float
+    coarse_steps: tuple[int, ...]  # check steps of extra margin of each coarse level, widest first
+    screen_every: int  # states between the sparse screen's checks along a row (0: none)
     line_point_spacing: float
     lift_heights: tuple[float, ...]  # m: transits tried over the line tops raised this much, before OMPL
     a1_margin: float  # rad: OMPL's A1 range, past the span of the transit's two ends

@@ -25,7 +25,9 @@ from palplan.cellfile.reader import (
 from palplan.cellfile.schema import PROGRAMS
 from palplan.work_limits import MAX_COUNT, MAX_ITERATIONS, MAX_LINE_LENGTH_M, MIN_SAMPLE_PERIOD_S, MIN_STEP_M
 
-ALGORITHMS = ("RRTConnect", "RRT", "BKPIECE1", "KPIECE1", "LBKPIECE1", "PRM")
+# single-threaded planners only: OMPL grows PRM's roadmap in a second thread, so its result would
+# depend on the machine's timing
+ALGORITHMS = ("RRTConnect", "RRT", "BKPIECE1", "KPIECE1", "LBKPIECE1")
 TABLES = ("ik", "planner", "timing", "optimiser")
 _UNIT_SUFFIXES = {"m": "_m", "s": "_s", "rad": "_rad", "deg": "_deg"}  # unit -> the key's suffix
 
@@ -85,6 +87,20 @@ def _lengths(reader: TomlReader, field: str) -> tuple[float, ...]:
 
 
 LENGTHS = Kind(_lengths, f"list of positive lengths, increasing, each <= {MAX_LINE_LENGTH_M:g}")
+
+
+def _steps(reader: TomlReader, field: str) -> tuple[int, ...]:
+    steps = reader._lookup(field)
+    if (not isinstance(steps, list) or not steps
+            or any(isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= _MOST_STEPS for k in steps)
+            or any(a <= b for a, b in zip(steps, steps[1:]))):
+        raise reader.fail(field, f"must be a non-empty list of integers from 1 to {_MOST_STEPS}, decreasing, "
+                                 f"got {shown(steps)}")
+    return tuple(steps)
+
+
+_MOST_STEPS = 1000  # check steps one coarse check may prove on each side
+STEP_LEVELS = Kind(_steps, f"non-empty list of integers in [1, {_MOST_STEPS}], decreasing")
 RATE_RANGE = Kind(rate_range, "[lowest, highest], 0 < lowest <= 1 <= highest")
 KNOTS = Kind(_knots, "3 integers >= 2")
 PROGRAM_SUBSET = Kind(lambda r, f: r.subset(f, PROGRAMS), "distinct names among " + ", ".join(PROGRAMS))
@@ -143,6 +159,10 @@ SETTINGS: tuple[Setting, ...] = (
     S("planner.padding_m", 0.008, "m", number(min_value=0.0), "added to motion.clearance_min_m while planning"),
     S("planner.check_step_m", 0.008, "m", number(min_value=MIN_STEP_M),
       "most any robot point moves between two checked states (at most padding_m)"),
+    S("planner.coarse_steps", [8, 2], "", STEP_LEVELS,
+      "a state free with this many check steps more margin proves as many neighbours each side (widest first)"),
+    S("planner.screen_every", 32, "", integer(0, _MOST_STEPS),
+      "a row of states is first checked every this many states: most that collide stop there (0: no screen)"),
     S("planner.line_point_spacing_m", 0.01, "m", number(min_value=MIN_STEP_M), "IK points along the vertical lines"),
     S("planner.lift_heights_m", [0.05, 0.10, 0.20], "m", LENGTHS,
       "transits tried before OMPL: across at the higher line top plus each"),

@@ -30,10 +30,6 @@ from palplan.planning.subspace import displacement_bounds, reduced_step_factor
 from palplan.robot.model import RobotModel
 
 _SLOT = "slot_{}_{}"  # a placed box, by its station and slot (every pallet on a station fills the same slots)
-# a state free with this many check steps more margin proves as many neighbours each side: the
-# wide level first (most of a transit has room), then the narrow one
-COARSE_STEPS = (8, 2)
-_SCREEN = 32  # states_free first checks every this many states: most candidate transits that collide stop there
 
 
 def _slot_name(task: BoxTask) -> str:
@@ -67,6 +63,7 @@ class FastWorld:
         self.tasks = tasks
         # the most any robot point moves between two checked states (the planner's, unless given)
         self.check_step = cell.planner.check_step if check_step is None else check_step
+        self.coarse_steps, self.screen_every = cell.planner.coarse_steps, cell.planner.screen_every
         model = robot.model
         self.geometry = pin.GeometryModel()
         owner: list[str] = []  # body or obstacle name of each geometry object
@@ -224,25 +221,28 @@ class FastChecker:
         return found
 
 
-def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]]) -> bool:
+def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
+                screen_every: int) -> bool:
     """Whether every state is free for `fine` (first_not_free finds none)."""
-    return first_not_free(states, fine, levels) < 0
+    return first_not_free(states, fine, levels, screen_every) < 0
 
 
-def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]]) -> int:
+def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
+                   screen_every: int) -> int:
     """The index of the first state found not free for `fine`, or -1 when every state is free,
     where neighbours are close enough that `fine`'s margin covers the motion between them. A
     state free for a level's checker (a margin larger by at least `reach` such motions) proves
     its `reach` neighbours on either side without a check of their own, so roomy stretches cost
     about one check in 2 reach + 1. Levels come widest first; where one fails, it is not tried
-    again within its reach (it is tight there)."""
+    again within its reach (it is tight there). A sparse screen first checks every
+    `screen_every`-th state (0: none)."""
     count = len(states)
     if count == 1:
         return 0 if not fine.valid(states[0]) else -1  # one state proves nothing around it: the plain check
     proven = np.zeros(count, dtype=bool)
     # a path that collides mostly does so over a stretch (a bulge into an obstacle): a sparse
     # screen finds it in a fraction of the checks; the states it finds free need no other check
-    screen = np.arange(_SCREEN // 2, count, _SCREEN)
+    screen = np.arange(screen_every // 2, count, screen_every) if screen_every > 0 else np.arange(0)
     for k in screen:
         if not fine.valid(states[k]):
             return int(k)
@@ -281,7 +281,8 @@ class PathChecker:
     def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
         self.fine = world.checker(scene, room=room)
         self.levels = [(world.checker(scene, extra_margin=steps * world.check_step, room=room), steps)
-                       for steps in COARSE_STEPS]
+                       for steps in world.coarse_steps]
+        self.screen_every = world.screen_every
 
     @property
     def calls(self) -> int:
@@ -297,10 +298,10 @@ class PathChecker:
                 f"(motion.clearance_min_m plus planner.padding_m)") if pairs else ""
 
     def states_free(self, states: np.ndarray) -> bool:
-        return states_free(states, self.fine, self.levels)
+        return states_free(states, self.fine, self.levels, self.screen_every)
 
     def first_not_free(self, states: np.ndarray) -> int:
-        return first_not_free(states, self.fine, self.levels)
+        return first_not_free(states, self.fine, self.levels, self.screen_every)
 
 
 class LazyPathChecker:

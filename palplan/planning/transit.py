@@ -17,7 +17,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from palplan.cellfile.schema import PlannerSettings
-from palplan.errors import PlanningError
+from palplan.errors import PlanningError, RetimingError
 from palplan.planning.path_time import polyline_time
 from palplan.planning.shortcut import path_length, shortened
 from palplan.planning.subspace import FREE_JOINTS, LevelSubspace
@@ -27,10 +27,10 @@ from palplan.timing.joins import JointBounds
 ou.setLogLevel(ou.LogLevel.LOG_NONE)
 
 _PLANNERS = {"RRTConnect": og.RRTConnect, "RRT": og.RRT, "BKPIECE1": og.BKPIECE1,
-             "KPIECE1": og.KPIECE1, "LBKPIECE1": og.LBKPIECE1, "PRM": og.PRM}
+             "KPIECE1": og.KPIECE1, "LBKPIECE1": og.LBKPIECE1}
 # planners that check an edge only whole (checkMotion(a, b)): they take the row check below; the
 # KPIECE family asks where an edge stops being free, which OMPL's own discrete check answers
-_WHOLE_EDGE_PLANNERS = ("RRTConnect", "RRT", "PRM")
+_WHOLE_EDGE_PLANNERS = ("RRTConnect", "RRT")
 _SLIVER_RAD = 1e-9  # the sampling range of an axis whose two ends (and margin) leave none
 
 
@@ -159,7 +159,10 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                        robot.jerk_limit[free])
 
     def cost(points: np.ndarray) -> float:
-        return polyline_time(law_bounds, points, settings.shortcut_via_speed)
+        try:
+            return polyline_time(law_bounds, points, settings.shortcut_via_speed)
+        except RetimingError as error:
+            raise RetimingError(f"{label}: shortening the transit: {error}") from None
 
     def short(points: np.ndarray, planner: str) -> tuple[np.ndarray, dict]:
         shortcut_began, shortcut_checks = time.perf_counter(), count()
