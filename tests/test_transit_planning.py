@@ -103,3 +103,28 @@ def test_each_subdivided_state_is_named_with_its_own_segment(points, max_step):
         along = b - a
         share = float(np.clip((state - a) @ along / max(along @ along, 1e-300), 0.0, 1.0))
         assert np.linalg.norm(a + share * along - state) < 1e-9
+    # a segment's states are the same bits alone as within the polyline (what the planner's
+    # memory of checked segments relies on)
+    counts = [len(subdivided(points[k:k + 2], max_step)) - 1 for k in range(len(points) - 1)]
+    ends = np.concatenate([[0], np.cumsum(counts)])
+    for k in range(len(points) - 1):
+        assert np.array_equal(subdivided(points[k:k + 2], max_step), states[ends[k]:ends[k + 1] + 1])
+
+
+def test_a_transit_checked_by_rows_with_remembered_segments_is_free_state_by_state(robot, cell):
+    """With a row check (the planner's memory of segments checked, the sparse screen's index),
+    the transit round an obstacle is free at every state, and the same on a second run."""
+    from palplan.planning.transit import TransitChecks
+
+    subspace, start, goal = _ends(cell, robot)
+    middle = (subspace.reduced(start) + subspace.reduced(goal)) / 2.0
+    valid = _ball_free(subspace, middle, 0.4)
+
+    def first_not_free(states):
+        return next((i for i, q in enumerate(states) if not valid(q)), -1)
+
+    checks = TransitChecks(valid, first_not_free, roomy_first_not_free=first_not_free)
+    path, stats = plan_transit(robot, subspace, start, goal, checks, cell.planner, MAX_STEP, 1, "t")
+    assert stats["searched"] and polyline_valid(lambda x: valid(subspace.full(x)), path, MAX_STEP)
+    again, _ = plan_transit(robot, subspace, start, goal, checks, cell.planner, MAX_STEP, 1, "t")
+    assert np.array_equal(path, again)

@@ -229,7 +229,8 @@ def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[Fa
 
 def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
                    screen_every: int) -> int:
-    """The index of the first state found not free for `fine`, or -1 when every state is free,
+    """The index of a state found not free for `fine` (the first the checks came upon: the screen
+    goes first), or -1 when every state is free,
     where neighbours are close enough that `fine`'s margin covers the motion between them. A
     state free for a level's checker (a margin larger by at least `reach` such motions) proves
     its `reach` neighbours on either side without a check of their own, so roomy stretches cost

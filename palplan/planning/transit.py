@@ -53,7 +53,9 @@ def subdivided(points: np.ndarray, max_step: float) -> np.ndarray:
     parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(points, axis=0), axis=1) / max_step).astype(int))
     interval = np.repeat(np.arange(len(parts)), parts)  # the segment each new point lies on
     fraction = (np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts) + 1) / parts[interval]
-    return np.vstack([points[:1], points[interval] + (points[interval + 1] - points[interval]) * fraction[:, None]])
+    states = np.vstack([points[:1], points[interval] + (points[interval + 1] - points[interval]) * fraction[:, None]])
+    states[np.cumsum(parts)] = points[1:]  # each vertex exactly: a segment's states are the same in any polyline
+    return states
 
 
 def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, max_step: float) -> bool:
@@ -106,9 +108,9 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
             return False
         return bool(is_valid_full(q))
 
-    # segments found free or not, by their two ends: a segment is split into the same states
-    # whatever polyline it is part of, so it is never checked twice (free with room is free; not
-    # free is not free with room)
+    # segments found free or not, by their two ends: a segment is split into the same states, bit
+    # for bit, whatever polyline it is part of (subdivided), so it is never checked twice (free
+    # with room is free; not free is not free with room)
     free_known: set[bytes] = set()
     roomy_known: set[bytes] = set()
     blocked: set[bytes] = set()
