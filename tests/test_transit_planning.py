@@ -128,3 +128,33 @@ def test_a_transit_checked_by_rows_with_remembered_segments_is_free_state_by_sta
     assert stats["searched"] and polyline_valid(lambda x: valid(subspace.full(x)), path, MAX_STEP)
     again, _ = plan_transit(robot, subspace, start, goal, checks, cell.planner, MAX_STEP, 1, "t")
     assert np.array_equal(path, again)
+
+
+def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell):
+    """The similar transits tried again from above an end: the added via holds the tool level,
+    planner.lift_heights_m straight above the line's top (the tool's pose by forward kinematics)."""
+    from palplan.pipeline import plan
+    from palplan.planning.motions import _raised_examples
+    from palplan.robot.kinematics import tool_pose
+
+    result = plan(str(cell.path))
+    robot, subspace = result.robot, level_subspace(result.cell, result.robot)
+    motion = result.motions[1]  # grasp -> release: a line at both ends
+    tops = [motion.retreat.points[-1], motion.approach.points[-1]]
+    ends = ((motion.start, tops[0], motion.retreat), (motion.end, tops[1], motion.approach))
+    interior = subspace.reduced_many(np.array([(tops[0] + tops[1]) / 2.0]))
+    raised = list(_raised_examples(result.cell, robot, subspace, [interior], ends))
+    lifts = np.array(result.cell.planner.lift_heights)
+    sides_seen = set()
+    for polyline in raised:
+        assert 2 <= len(polyline) <= 3 and any(np.array_equal(p, interior[0]) for p in polyline)
+        for side, via in ((0, polyline[0]), (1, polyline[-1])):
+            if np.array_equal(via, interior[0]):
+                continue
+            pose, top = tool_pose(robot, subspace.full(via)), tool_pose(robot, tops[side])
+            rise = pose[2, 3] - top[2, 3]
+            assert np.min(np.abs(lifts - rise)) < 2e-3  # one of the heights above the line's top
+            assert np.hypot(*(pose[:2, 3] - top[:2, 3])) < 2e-3  # straight above it
+            assert pose[2, 2] < -1.0 + 1e-9  # the tool points straight down
+            sides_seen.add(side)
+    assert sides_seen == {0, 1} and len(raised) >= len(lifts)

@@ -165,7 +165,7 @@ SETTINGS: tuple[Setting, ...] = (
       "a row of states is first checked every this many states: most that collide stop there (0: no screen)"),
     S("planner.line_point_spacing_m", 0.01, "m", number(min_value=MIN_STEP_M), "IK points along the vertical lines"),
     S("planner.lift_heights_m", [0.05, 0.10, 0.20], "m", LENGTHS,
-      "transits tried before OMPL: across at the higher line top plus each"),
+      "transits tried before OMPL: across at the higher line top plus each; similar transits from this above an end"),
     S("planner.a1_margin_deg", 60.0, "deg", number(min_value=0.0, max_value=360.0),
       "OMPL samples A1 within the transit's two ends widened by this (and A1's limits)"),
     S("planner.a6_margin_deg", 0.0, "deg", number(min_value=0.0, max_value=360.0),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -404,7 +405,7 @@ def _kind(plan: MotionPlan) -> Kind:
 def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: FastWorld, plan: MotionPlan,
                  max_step: float, lines: Lines, examples: list[np.ndarray]) -> MotionPath:
     """The vertical lines at both ends (solved before) and a planned transit between their tops;
-    examples: similar transits' interior vias, tried before OMPL."""
+    examples: similar transits' interior vias, tried before OMPL, then again from above the ends."""
     start, end = plan.start, plan.end
     retreat = lines[_line_key(start)][0] if has_line(start) else None
     approach = lines[_line_key(end)][0] if has_line(end) else None
@@ -414,16 +415,44 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
     top_end = approach.points[-1] if approach is not None else end.q
     checker = world.path_checker(plan.scenes["transit"])
     roomy = LazyPathChecker(world, plan.scenes["transit"], cell.planner.shortcut_room)
+    ends = ((start, top_start, retreat), (end, top_end, approach))
+    tried = itertools.chain(examples, _raised_examples(cell, robot, subspace, examples, ends))
     checks = TransitChecks(checker.valid, checker.first_not_free, checker.why_not,
                            lambda: checker.calls + roomy.calls, roomy.first_not_free)
     transit, stats = plan_transit(robot, subspace, top_start, top_end, checks, cell.planner,
                                   max_step, cell.planner.seed + plan.index, plan.label,
-                                  _lifted_vias(cell, robot, subspace, ((start, top_start, retreat),
-                                                                       (end, top_end, approach))),
-                                  examples, transit_bounds(robot, cell, (top_start, top_end), plan.held is not None))
+                                  _lifted_vias(cell, robot, subspace, ends), tried,
+                                  transit_bounds(robot, cell, (top_start, top_end), plan.held is not None))
     stats["checks"] = checker.calls + roomy.calls
     return MotionPath(label=plan.label, start=start, end=end, held=plan.held, retreat=retreat, transit=transit,
                       approach=approach, scenes=plan.scenes, plan_stats=stats, longer_lines=longer_lines)
+
+
+def _raised_examples(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
+                     ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
+    """The examples (interior vias, reduced) again through a via straight above one end's line
+    top, or both, by each of planner.lift_heights_m: where the leader's way in or out passes
+    through boxes placed since, the same way from above them. Lazy: each height's poses are
+    solved only when the examples before it were not free."""
+    for lift in cell.planner.lift_heights:
+        before, after = (_above_line_top(cell, robot, subspace, state, top, line, lift) for state, top, line in ends)
+        both = before is not None and after is not None
+        sides = [(None, after), (before, None)] + ([(before, after)] if both else [])
+        for vias in examples:
+            for first, last in sides:
+                if first is not None or last is not None:
+                    yield np.vstack([p for p in (first, vias, last) if p is not None])
+
+
+def _above_line_top(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state: RestState, top: np.ndarray,
+                    line: VerticalLine | None, lift: float) -> np.ndarray | None:
+    """The reduced configuration `lift` above the line's top (Newton steps from it), None at home
+    or where it is out of reach."""
+    if not has_line(state) or line is None:
+        return None
+    via = settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, line.length + lift]))],
+                  cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+    return None if via is None else subspace.reduced(via)[None]
 
 
 def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,

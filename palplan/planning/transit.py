@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +80,7 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                  checks: TransitChecks | Callable[[np.ndarray], bool], settings: PlannerSettings,
                  max_step: float, seed: int, label: str,
                  preferred: Iterable[np.ndarray] = (),
-                 examples: Sequence[np.ndarray] = (),
+                 examples: Iterable[np.ndarray] = (),
                  bounds: JointBounds | None = None) -> tuple[np.ndarray, dict]:
     """Reduced-space polyline (K, 4) from start to goal (6-D configurations in the sub-space):
     the straight line if it is free, else the first free polyline of `preferred` (6-D vias
