@@ -322,3 +322,25 @@ def test_a_pairs_step_share_bounds_its_bodies_relative_motion(robot, cell, seed,
             assert moved <= share * world.check_step * (1.0 + 1e-9) + 1e-12, (pair, share, moved)
             tightest = max(tightest, moved / world.check_step)
     assert tightest > 0.05  # the step moved the bodies: the bound was put to the test
+
+
+def test_checkers_sharing_their_margins_answer_as_if_alone(robot, cell):
+    """Checkers of different scenes with the same margins share pinocchio's data: used in turn,
+    each answers as a checker of a world of its own does (its pairs switched back on)."""
+    from palplan.collision.fast import FastWorld
+
+    tasks = box_tasks(cell, 2)
+    scenes = [Scene((0, 1, 2), 3, None), Scene((), 0, None, frozenset({("gripper", "conveyor_box")})),
+              Scene((0,), None, 1, frozenset({("held_box", "placed_box_1")}))]
+    shared = FastWorld(cell, robot, 0.018, tasks)
+    checkers = [shared.checker(scene, extra_margin=0.016) for scene in scenes]
+    alone = [FastWorld(cell, robot, 0.018, tasks).checker(scene, extra_margin=0.016) for scene in scenes]
+    rng = np.random.default_rng(3)
+    answers = set()
+    for _ in range(150):
+        q = rng.uniform(robot.lower, robot.upper)
+        k = int(rng.integers(len(scenes)))
+        assert checkers[k].valid(q) == alone[k].valid(q)
+        assert checkers[k].collisions(q) == alone[k].collisions(q)
+        answers.add(alone[k].valid(q))
+    assert answers == {True, False}

@@ -64,6 +64,7 @@ class FastWorld:
         # the most any robot point moves between two checked states (the planner's, unless given)
         self.check_step = cell.planner.check_step if check_step is None else check_step
         self.coarse_steps, self.screen_every = cell.planner.coarse_steps, cell.planner.screen_every
+        self._margins: dict[tuple[float, float], _Margins] = {}
         model = robot.model
         self.geometry = pin.GeometryModel()
         owner: list[str] = []  # body or obstacle name of each geometry object
@@ -133,6 +134,13 @@ class FastWorld:
     def checker(self, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> FastChecker:
         return FastChecker(self, scene, extra_margin, room)
 
+    def margins(self, extra_margin: float, room: float) -> _Margins:
+        """The shared data for these margins (made on first use; a forked child has its own copy)."""
+        key = (extra_margin, room)
+        if key not in self._margins:
+            self._margins[key] = _Margins(self, extra_margin, room)
+        return self._margins[key]
+
     def path_checker(self, scene: Scene, room: float = 0.0) -> PathChecker:
         return PathChecker(self, scene, room)
 
@@ -166,6 +174,31 @@ def _pair_step_shares(robot: RobotModel, cell: Cell, margin: float, prims: dict[
     return shares
 
 
+class _Margins:
+    """pinocchio's data for one set of margins, shared by the checkers that use them (making it
+    costs more than a hundred checks): the pairs of the checker that used it last are on."""
+
+    def __init__(self, world: FastWorld, extra_margin: float, room: float) -> None:
+        self.data = world.robot.model.createData()
+        self.geometry_data = pin.GeometryData(world.geometry)
+        for k, pair in enumerate(world.pairs):
+            self.geometry_data.collisionRequests[k].security_margin = (
+                world.margin + extra_margin * world.step_shares[k] + (room if pair.kind == "cell" else 0.0))
+            self.geometry_data.deactivateCollisionPair(k)
+        self.active = np.zeros(len(world.pairs), dtype=bool)
+        self.owner: FastChecker | None = None
+
+    def take(self, checker: FastChecker) -> None:
+        """Switch on the checker's pairs (only those that differ from the last user's)."""
+        for k in np.flatnonzero(self.active != checker.active):
+            if checker.active[k]:
+                self.geometry_data.activateCollisionPair(int(k))
+            else:
+                self.geometry_data.deactivateCollisionPair(int(k))
+        self.active = checker.active
+        self.owner = checker
+
+
 class FastChecker:
     """Collision-free within the margin (plus extra_margin), in one scene, the robot's bodies kept
     `room` further from the cell than that; counts its calls."""
@@ -173,20 +206,19 @@ class FastChecker:
     def __init__(self, world: FastWorld, scene: Scene, extra_margin: float = 0.0, room: float = 0.0) -> None:
         self.world = world
         self.scene = scene
-        self.data = world.robot.model.createData()
-        self.geometry_data = pin.GeometryData(world.geometry)
         slots = {_slot_name(world.tasks[i]): placed_box_name(i) for i in scene.placed}
         self.slots = slots
         closed = set(scene.closed)
         absent = set(world.queued[scene.queued:]) | {n for k, n in enumerate(world.keep_outs) if k not in closed}
-        for k, pair in enumerate(world.pairs):
-            self.geometry_data.collisionRequests[k].security_margin = (
-                world.margin + extra_margin * world.step_shares[k] + (room if pair.kind == "cell" else 0.0))
-            if pair.other not in absent and self._active(pair, scene, slots):
-                self.geometry_data.activateCollisionPair(k)
-            else:
-                self.geometry_data.deactivateCollisionPair(k)
+        self.active = np.array([pair.other not in absent and self._active(pair, scene, slots) for pair in world.pairs],
+                               dtype=bool)
+        self._margins = world.margins(extra_margin, room)
         self.calls = 0
+
+    def _ready(self) -> _Margins:
+        if self._margins.owner is not self:
+            self._margins.take(self)
+        return self._margins
 
     @staticmethod
     def _active(pair: _Pair, scene: Scene, slots: dict[str, str]) -> bool:
@@ -205,16 +237,18 @@ class FastChecker:
 
     def valid(self, q: np.ndarray) -> bool:
         self.calls += 1
-        return not pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry,
-                                         self.geometry_data, np.asarray(q, dtype=float), True)
+        margins = self._margins if self._margins.owner is self else self._ready()
+        return not pin.computeCollisions(self.world.robot.model, margins.data, self.world.geometry,
+                                         margins.geometry_data, np.asarray(q, dtype=float), True)
 
     def collisions(self, q: np.ndarray) -> list[str]:
         """'body - other' for every active pair closer than the margin at q (for error messages)."""
-        pin.computeCollisions(self.world.robot.model, self.data, self.world.geometry, self.geometry_data,
+        margins = self._ready()
+        pin.computeCollisions(self.world.robot.model, margins.data, self.world.geometry, margins.geometry_data,
                               np.asarray(q, dtype=float), False)
         found = []
         for k, pair in enumerate(self.world.pairs):
-            if self.geometry_data.activeCollisionPairs[k] and self.geometry_data.collisionResults[k].isCollision():
+            if self.active[k] and margins.geometry_data.collisionResults[k].isCollision():
                 name = f"{pair.body} - {self.slots.get(pair.other, pair.other)}"
                 if name not in found:
                     found.append(name)
