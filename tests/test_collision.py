@@ -344,3 +344,13 @@ def test_checkers_sharing_their_margins_answer_as_if_alone(robot, cell):
         assert checkers[k].collisions(q) == alone[k].collisions(q)
         answers.add(alone[k].valid(q))
     assert answers == {True, False}
+    # the gripper on box 1's top where it was released: only the placed box tells the scenes
+    # apart, so a pair left on (or not switched on) by the other checker shows at once
+    from palplan.planning.motions import rest_states
+    from palplan.planning.subspace import level_subspace
+
+    release = rest_states(cell, robot, level_subspace(cell, robot), tasks)[2].q
+    with_box, without = shared.checker(Scene((0,), None, None)), shared.checker(Scene((), None, None))
+    for _ in range(3):
+        assert not with_box.valid(release) and without.valid(release)
+        assert with_box.collisions(release) and not without.collisions(release)

@@ -158,3 +158,5 @@ def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell)
             assert pose[2, 2] < -1.0 + 1e-9  # the tool points straight down
             sides_seen.add(side)
     assert sides_seen == {0, 1} and len(raised) >= len(lifts)
+    assert any(len(polyline) == 3 for polyline in raised)  # both ends raised, where both are in reach
+    assert not list(_raised_examples(result.cell, robot, subspace, [], ends))  # nothing to raise

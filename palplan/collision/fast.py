@@ -185,18 +185,20 @@ class _Margins:
             self.geometry_data.collisionRequests[k].security_margin = (
                 world.margin + extra_margin * world.step_shares[k] + (room if pair.kind == "cell" else 0.0))
             self.geometry_data.deactivateCollisionPair(k)
-        self.active = np.zeros(len(world.pairs), dtype=bool)
+        self.active: np.ndarray | None = np.zeros(len(world.pairs), dtype=bool)  # None: not known
         self.owner: FastChecker | None = None
 
     def take(self, checker: FastChecker) -> None:
-        """Switch on the checker's pairs (only those that differ from the last user's)."""
-        for k in np.flatnonzero(self.active != checker.active):
+        """Switch on the checker's pairs (only those that differ from the last user's; all of them
+        after a switch that was interrupted)."""
+        previous, self.active, self.owner = self.active, None, None  # unknown until every pair is switched
+        changed = range(len(checker.active)) if previous is None else np.flatnonzero(previous != checker.active)
+        for k in changed:
             if checker.active[k]:
                 self.geometry_data.activateCollisionPair(int(k))
             else:
                 self.geometry_data.deactivateCollisionPair(int(k))
-        self.active = checker.active
-        self.owner = checker
+        self.active, self.owner = checker.active, checker
 
 
 class FastChecker:
@@ -340,8 +342,8 @@ class PathChecker:
 
 
 class LazyPathChecker:
-    """A PathChecker made on first use (its geometry data are costly to make): for checks most
-    motions never make, such as the shortcuts' room."""
+    """A PathChecker made on first use: for checks most motions never make, such as the
+    shortcuts' room."""
 
     def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
         self._make = lambda: PathChecker(world, scene, room)

@@ -434,14 +434,17 @@ def _raised_examples(cell: Cell, robot: RobotModel, subspace: LevelSubspace, exa
     top, or both, by each of planner.lift_heights_m: where the leader's way in or out passes
     through boxes placed since, the same way from above them. Lazy: each height's poses are
     solved only when the examples before it were not free."""
+    if not examples:
+        return
     for lift in cell.planner.lift_heights:
-        before, after = (_above_line_top(cell, robot, subspace, state, top, line, lift) for state, top, line in ends)
-        both = before is not None and after is not None
-        sides = [(None, after), (before, None)] + ([(before, after)] if both else [])
-        for vias in examples:
-            for first, last in sides:
-                if first is not None or last is not None:
-                    yield np.vstack([p for p in (first, vias, last) if p is not None])
+        after = _above_line_top(cell, robot, subspace, *ends[1], lift)
+        if after is not None:
+            yield from (np.vstack([vias, after]) for vias in examples)
+        before = _above_line_top(cell, robot, subspace, *ends[0], lift)
+        if before is not None:
+            yield from (np.vstack([before, vias]) for vias in examples)
+            if after is not None:
+                yield from (np.vstack([before, vias, after]) for vias in examples)
 
 
 def _above_line_top(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state: RestState, top: np.ndarray,

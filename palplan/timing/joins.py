@@ -9,6 +9,7 @@ synchronisation lie exactly on the straight segment between their vias.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,13 +64,16 @@ def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np
     """A velocity at every interior via: along the bisector of its two segments, at `fraction` of
     the top speed in that direction, less the sharper the corner (zero for a turn back)."""
     out = np.zeros_like(vias)
+    if fraction <= 0.0:
+        return out
+    steps = np.diff(vias, axis=0)
     for i in range(1, len(vias) - 1):
-        before = vias[i] - vias[i - 1]
-        after = vias[i + 1] - vias[i]
-        u, w = before / np.linalg.norm(before), after / np.linalg.norm(after)
+        before, after = steps[i - 1], steps[i]
+        # the 2-norms as np.linalg.norm takes them (the square root of the dot product)
+        u, w = before / math.sqrt(before.dot(before)), after / math.sqrt(after.dot(after))
         direction = u + w
-        norm = np.linalg.norm(direction)
-        if fraction <= 0.0 or norm < 1e-9:
+        norm = math.sqrt(direction.dot(direction))
+        if norm < 1e-9:
             continue
         direction /= norm
         top = float(np.min(bounds.velocity / np.maximum(np.abs(direction), 1e-12)))
@@ -83,8 +87,11 @@ def join_vias(start: State, end: State, vias: np.ndarray, velocities: np.ndarray
     dofs = vias.shape[1]
     otg, pieces, starts, clock = Ruckig(dofs), [], [], 0.0
     count = len(vias) - 1
+    at_rest = [0.0] * dofs
+    limits: dict[int, tuple[list[float], list[float], list[float]]] = {}  # each piece's bounds as lists, once
+    inp = InputParameter(dofs)  # every field is set again for each piece
+    inp.synchronization = Synchronization.Phase
     for i in range(count):
-        inp = InputParameter(dofs)
         first, last = i == 0, i == count - 1
         if first:
             inp.current_position, inp.current_velocity = vias[0].tolist(), start.velocity.tolist()
@@ -95,17 +102,18 @@ def join_vias(start: State, end: State, vias: np.ndarray, velocities: np.ndarray
             # the via's exact velocity and acceleration: a stop stays a stop, so phase
             # synchronisation keeps a rest-to-rest piece on its straight segment
             inp.current_position = pieces[-1].at_time(pieces[-1].duration)[0]
-            inp.current_velocity = np.clip(velocities[i], -bounds[i - 1].velocity, bounds[i - 1].velocity).tolist()
-            inp.current_acceleration = [0.0] * dofs
+            top = bounds[i - 1].velocity
+            inp.current_velocity = np.minimum(np.maximum(velocities[i], -top), top).tolist()
+            inp.current_acceleration = at_rest
         inp.target_position = vias[i + 1].tolist()
         # a via's speed cannot be above a slower piece's limit (the end's is kept within them by the caller)
-        inp.target_velocity = (end.velocity if last else
-                               np.clip(velocities[i + 1], -bounds[i].velocity, bounds[i].velocity)).tolist()
-        inp.target_acceleration = (end.acceleration if last else np.zeros(dofs)).tolist()
-        inp.max_velocity = bounds[i].velocity.tolist()
-        inp.max_acceleration = bounds[i].acceleration.tolist()
-        inp.max_jerk = bounds[i].jerk.tolist()
-        inp.synchronization = Synchronization.Phase
+        top = bounds[i].velocity
+        inp.target_velocity = (end.velocity.tolist() if last else
+                               np.minimum(np.maximum(velocities[i + 1], -top), top).tolist())
+        inp.target_acceleration = end.acceleration.tolist() if last else at_rest
+        if id(bounds[i]) not in limits:
+            limits[id(bounds[i])] = (top.tolist(), bounds[i].acceleration.tolist(), bounds[i].jerk.tolist())
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = limits[id(bounds[i])]
         trajectory = Trajectory(dofs)
         try:
             result = otg.calculate(inp, trajectory)
