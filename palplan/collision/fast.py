@@ -152,8 +152,7 @@ def _pair_step_shares(robot: RobotModel, cell: Cell, margin: float, prims: dict[
     between the two bodies move one in the other's frame (all of them against the cell), and only
     the moving body's own points count. The larger share of the two step rules, in the level
     sub-space (planner) and in all six joints (the optimiser's laws)."""
-    all_prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
-    radii = displacement_bounds(robot, all_prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
     own: dict[str, np.ndarray] = {}  # each moving body's own displacement bounds
 
     def body_radii(body: str) -> np.ndarray:
@@ -266,13 +265,12 @@ def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[Fa
 def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
                    screen_every: int) -> int:
     """The index of a state found not free for `fine` (the first the checks came upon: the screen
-    goes first), or -1 when every state is free,
-    where neighbours are close enough that `fine`'s margin covers the motion between them. A
-    state free for a level's checker (a margin larger by at least `reach` such motions) proves
-    its `reach` neighbours on either side without a check of their own, so roomy stretches cost
-    about one check in 2 reach + 1. Levels come widest first; where one fails, it is not tried
-    again within its reach (it is tight there). A sparse screen first checks every
-    `screen_every`-th state (0: none)."""
+    goes first), or -1 when every state is free; neighbours are close enough that `fine`'s margin
+    covers the motion between them. A state free for a level's checker (a margin larger by at
+    least `reach` such motions) proves its `reach` neighbours on either side without a check of
+    their own, so roomy stretches cost about one check in 2 reach + 1. Levels come widest first;
+    where one fails, it is not tried again within its reach (it is tight there). A sparse screen
+    first checks every `screen_every`-th state (0: none)."""
     count = len(states)
     if count == 1:
         return 0 if not fine.valid(states[0]) else -1  # one state proves nothing around it: the plain check

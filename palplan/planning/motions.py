@@ -453,9 +453,17 @@ def _above_line_top(cell: Cell, robot: RobotModel, subspace: LevelSubspace, stat
     or where it is out of reach."""
     if not has_line(state) or line is None:
         return None
-    via = settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, line.length + lift]))],
-                  cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+    via = _straight_above(cell, robot, subspace, state, top, line.length + lift)
     return None if via is None else subspace.reduced(via)[None]
+
+
+def _straight_above(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state: RestState, top: np.ndarray,
+                    rise: float) -> np.ndarray | None:
+    """The configuration with the tool `rise` straight above the rest pose, by Newton steps in the
+    sub-space from the line's top (the same pose as the IK's, quicker: such poses are often tried
+    and found not free); None where it is out of reach."""
+    return settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, rise]))],
+                   cell.ik.position_tolerance, cell.ik.orientation_tolerance)
 
 
 def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
@@ -473,10 +481,7 @@ def _lifted_vias(cell: Cell, robot: RobotModel, subspace: LevelSubspace,
             rise = highest + lift - state.tool_pose[2, 3]  # above this rest pose
             if rise <= length + 1e-6:
                 continue  # already there: the line top itself is the via
-            # Newton steps in the sub-space from the line top: the same pose as the IK's, quicker
-            # (a lift is often tried and found not free)
-            via = settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, rise]))],
-                          cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+            via = _straight_above(cell, robot, subspace, state, top, rise)
             if via is None:
                 vias = None
                 break
