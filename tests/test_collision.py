@@ -354,3 +354,64 @@ def test_checkers_sharing_their_margins_answer_as_if_alone(robot, cell):
     for _ in range(3):
         assert not with_box.valid(release) and without.valid(release)
         assert with_box.collisions(release) and not without.collisions(release)
+
+
+def test_witnesses_name_a_state_not_free_near_one_and_keep_the_latest_first():
+    """A witness within the radius of a row has its nearest state checked first; the latest
+    witnesses are kept, a witness that found a state comes first, one out of reach is passed."""
+    from palplan.collision.fast import Witnesses
+
+    witnesses = Witnesses(keep=2, radius=0.25)
+    row = (np.arange(11) * 0.1)[:, None]  # 0.0 .. 1.0
+    seen = []
+
+    def valid(x):
+        seen.append(float(x[0]))
+        return not 0.55 <= x[0] <= 0.75
+
+    assert witnesses.first_not_free(row, valid) == -1 and not seen  # none yet
+    for state in (5.0, 0.62, 0.31):  # 5.0 falls out: two are kept
+        witnesses.add(np.array([state]))
+    assert witnesses.first_not_free(row, valid) == 6  # 0.31's nearest (0.3) is free: then 0.62's
+    assert seen == pytest.approx([0.3, 0.6])
+    seen.clear()
+    assert witnesses.first_not_free(row + 2.0, valid) == -1 and not seen  # both out of reach
+    assert witnesses.first_not_free(row, valid) == 6 and seen == pytest.approx([0.6])  # 0.62 first now
+
+
+def test_rows_checked_with_witnesses_have_the_verdict_of_every_state(robot, cell):
+    """One scene's row checks, with the states last found not free tried first, give each of a
+    sequence of similar rows (near the same obstacles) the verdict of checking every state, and
+    name a state that is not free; the witnesses decide some of the rows."""
+    from palplan.collision.fast import FastWorld
+    from palplan.collision.shapes import link_primitives
+    from palplan.planning.subspace import displacement_bounds
+
+    margin, tasks, scene = 0.018, box_tasks(cell, 3), Scene((0, 1), None, 2)
+    checker = FastWorld(cell, robot, margin, tasks).path_checker(scene)
+    plain = FastWorld(cell, robot, margin, tasks).checker(scene)
+    prims = link_primitives(cell.robot.urdf_text, cell.robot.urdf_path)
+    radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
+    step = cell.planner.check_step / float(np.linalg.norm(radii))  # rad: no point moves more between states
+    decided = [0]
+    found = checker.witnesses.first_not_free
+
+    def counted(states, valid):
+        at = found(states, valid)
+        decided[0] += at >= 0
+        return at
+
+    checker.witnesses.first_not_free = counted
+    rng = np.random.default_rng(5)
+    anchors = [rng.uniform(robot.lower, robot.upper) for _ in range(5)]
+    verdicts = set()
+    for _ in range(40):
+        a = anchors[int(rng.integers(len(anchors)))] + rng.normal(0.0, 0.03, robot.dof)
+        b = a + rng.normal(0.0, 0.15, robot.dof)
+        states = a + (b - a) * np.linspace(0.0, 1.0, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)[:, None]
+        every = all(plain.valid(q) for q in states)
+        at = checker.first_not_free(states)
+        assert (at < 0) == every
+        assert every or not plain.valid(states[at])
+        verdicts.add(every)
+    assert verdicts == {True, False} and decided[0] > 0

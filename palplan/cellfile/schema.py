@@ -155,6 +155,8 @@ class PlannerSettings:
     check_step: float
     coarse_steps: tuple[int, ...]  # check steps of extra margin of each coarse level, widest first
     screen_every: int  # states between the sparse screen's checks along a row (0: none)
+    witnesses: int  # states last found not free, tried first on a row passing near one
+    witness_radius: float  # rad: how near (joint space, 2-norm)
     line_point_spacing: float
     lift_heights: tuple[float, ...]  # m: transits tried over the line tops raised this much, before OMPL
     a1_margin: float  # rad: OMPL's A1 range, past the span of the transit's two ends

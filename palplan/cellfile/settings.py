@@ -100,6 +100,7 @@ def _steps(reader: TomlReader, field: str) -> tuple[int, ...]:
 
 
 _MOST_STEPS = 1000  # check steps one coarse check may prove on each side
+_MOST_WITNESSES = 64  # states each row is measured against: more cost more than they save
 STEP_LEVELS = Kind(_steps, f"non-empty list of integers in [1, {_MOST_STEPS}], decreasing")
 RATE_RANGE = Kind(rate_range, "[lowest, highest], 0 < lowest <= 1 <= highest")
 KNOTS = Kind(_knots, "3 integers >= 2")
@@ -163,6 +164,10 @@ SETTINGS: tuple[Setting, ...] = (
       "a state free with this many check steps more margin proves as many neighbours each side (widest first)"),
     S("planner.screen_every", 32, "", integer(0, _MOST_STEPS),
       "a row of states is first checked every this many states: most that collide stop there (0: no screen)"),
+    S("planner.witnesses", 4, "", integer(0, _MOST_WITNESSES),
+      "states last found not free kept per scene: a row passing near one checks there first (0: none)"),
+    S("planner.witness_radius_rad", 0.5, "rad", number(min_value=0.0),
+      "a row checks its state nearest a witness first when this near it (the six joints, 2-norm)"),
     S("planner.line_point_spacing_m", 0.01, "m", number(min_value=MIN_STEP_M), "IK points along the vertical lines"),
     S("planner.lift_heights_m", [0.05, 0.10, 0.20], "m", LENGTHS,
       "transits tried before OMPL: across at the higher line top plus each; similar transits from this above an end"),

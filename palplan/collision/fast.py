@@ -8,7 +8,7 @@ checked by a second, independent implementation of the same geometry.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import coal
@@ -64,6 +64,7 @@ class FastWorld:
         # the most any robot point moves between two checked states (the planner's, unless given)
         self.check_step = cell.planner.check_step if check_step is None else check_step
         self.coarse_steps, self.screen_every = cell.planner.coarse_steps, cell.planner.screen_every
+        self.witnesses, self.witness_radius = cell.planner.witnesses, cell.planner.witness_radius
         self._margins: dict[tuple[float, float], _Margins] = {}
         model = robot.model
         self.geometry = pin.GeometryModel()
@@ -308,16 +309,47 @@ def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple
     return -1
 
 
+class Witnesses:
+    """States a scene's row checks found not free, the latest first (at most `keep`): a later row
+    that passes within `radius` of one (joint space, 2-norm) checks its state nearest to it first.
+    A job's candidate paths cut across the same corners of the same obstacles, so that one check
+    often finds what the row's own pass finds only after several. The row's verdict is the same;
+    only the state named may differ."""
+
+    def __init__(self, keep: int, radius: float) -> None:
+        self.keep, self._radius_squared = keep, radius * radius
+        self._states: list[np.ndarray] = []
+
+    def first_not_free(self, states: np.ndarray, valid: Callable[[np.ndarray], bool]) -> int:
+        """The index of the row's state nearest a witness, within the radius, that `valid` finds not
+        free (that witness then comes first), or -1."""
+        for number, witness in enumerate(self._states):
+            offsets = states - witness
+            distances = np.einsum("ij,ij->i", offsets, offsets)
+            nearest = int(np.argmin(distances))
+            if distances[nearest] <= self._radius_squared and not valid(states[nearest]):
+                self._states.insert(0, self._states.pop(number))
+                return nearest
+        return -1
+
+    def add(self, state: np.ndarray) -> None:
+        if self.keep > 0:
+            self._states.insert(0, np.array(state, dtype=float))
+            del self._states[self.keep:]
+
+
 class PathChecker:
     """One scene's checks for rows of states no more than the world's check_step of robot motion
-    apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`);
-    with `room`, the robot kept that much further from the cell (not from itself)."""
+    apart: one state at a time (`valid`), or a whole row with the coarse pass (`states_free`),
+    the states last found not free tried first (Witnesses); with `room`, the robot kept that
+    much further from the cell (not from itself)."""
 
     def __init__(self, world: FastWorld, scene: Scene, room: float = 0.0) -> None:
         self.fine = world.checker(scene, room=room)
         self.levels = [(world.checker(scene, extra_margin=steps * world.check_step, room=room), steps)
                        for steps in world.coarse_steps]
         self.screen_every = world.screen_every
+        self.witnesses = Witnesses(world.witnesses, world.witness_radius)
 
     @property
     def calls(self) -> int:
@@ -333,10 +365,15 @@ class PathChecker:
                 f"(motion.clearance_min_m plus planner.padding_m)") if pairs else ""
 
     def states_free(self, states: np.ndarray) -> bool:
-        return states_free(states, self.fine, self.levels, self.screen_every)
+        return self.first_not_free(states) < 0
 
     def first_not_free(self, states: np.ndarray) -> int:
-        return first_not_free(states, self.fine, self.levels, self.screen_every)
+        at = self.witnesses.first_not_free(states, self.fine.valid)
+        if at < 0:
+            at = first_not_free(states, self.fine, self.levels, self.screen_every)
+            if at >= 0:
+                self.witnesses.add(states[at])
+        return at
 
 
 class LazyPathChecker:

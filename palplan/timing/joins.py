@@ -67,6 +67,7 @@ def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np
     if fraction <= 0.0:
         return out
     steps = np.diff(vias, axis=0)
+    top_speeds = bounds.velocity.tolist()
     for i in range(1, len(vias) - 1):
         before, after = steps[i - 1], steps[i]
         # the 2-norms as np.linalg.norm takes them (the square root of the dot product)
@@ -76,7 +77,7 @@ def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np
         if norm < 1e-9:
             continue
         direction /= norm
-        top = float(np.min(bounds.velocity / np.maximum(np.abs(direction), 1e-12)))
+        top = min(speed / max(abs(d), 1e-12) for speed, d in zip(top_speeds, direction.tolist()))
         out[i] = direction * top * fraction * 0.5 * (1.0 + float(u @ w))
     return out
 
