@@ -5,6 +5,7 @@ and a motion that cannot be planned says which, what is in the way and what to r
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -100,3 +101,33 @@ def test_a_motion_out_of_search_names_the_motion_the_bodies_and_the_settings():
                                             r"raise planner.max_state_checks"):
         plan(str(ROOT / "cell" / "clutter_column_mid.toml"),
              edits={"planner.max_state_checks": 20, "planner.roomy_state_checks": 0})
+
+
+def test_motions_out_of_search_are_all_named_the_earliest_first():
+    """Where several motions cannot be planned, the error is the earliest motion's, and names the
+    others: those that failed, and those of a kind whose first motion failed (not tried: each
+    would spend the whole budget going round the same obstacle)."""
+    from palplan.pipeline import plan
+
+    with pytest.raises(PlanningError) as raised:
+        plan(str(ROOT / "cell" / "clutter_column_mid.toml"),
+             edits={"planner.max_state_checks": 20, "planner.roomy_state_checks": 0})
+    message = str(raised.value)
+    assert message.startswith("motion 2 (grasp box 1 -> release box 1): ")
+    failed, untried = message.split("also not planned: ")[1].split("; not tried, as the first of their kind failed: ")
+    assert "motion 3 (release box 1 -> grasp box 2)" in failed  # the first of the other kind
+    assert [f"motion {k} " in untried for k in range(4, 13)] == [True] * 9
+
+
+def test_the_earliest_failed_motion_is_raised_whatever_order_they_were_planned_in():
+    from palplan.planning.motions import _raise_earliest_failure
+    from palplan.planning.transit import OutOfTime
+
+    plans = [SimpleNamespace(index=k, label=f"motion {k + 1}") for k in range(6)]
+    paths = {5: PlanningError("motion 6: no transit"), 0: "a path", 2: OutOfTime("motion 3: out of time")}
+    with pytest.raises(OutOfTime, match=r"^motion 3: out of time; also not planned: motion 6$"):
+        _raise_earliest_failure(plans, paths, [])
+    with pytest.raises(PlanningError, match=r"^motion 6: no transit; not tried, as the first of their kind "
+                                            r"failed: motion 2, motion 5$"):
+        _raise_earliest_failure(plans, {5: paths[5]}, [plans[4], plans[1]])
+    _raise_earliest_failure(plans, {0: "a path"}, [])  # none failed: nothing raised

@@ -13,7 +13,7 @@ from palplan.cellfile.pattern import BoxTask, footprint_half, placed_box_name, r
 from palplan.cellfile.schema import Cell
 from palplan.collision.fast import FastWorld, LazyPathChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
-from palplan.errors import UnreachableError
+from palplan.errors import PlanningError, UnreachableError
 from palplan.geometry import invert, make_pose, rot_z, translate
 from palplan.ik.solve import IKResult, solve_ik
 from palplan.parallel import SharedWork
@@ -295,11 +295,15 @@ def motion_paths(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: 
 
 def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plans: list[MotionPlan],
                     world: FastWorld, max_step: float, lines: Lines) -> list[MotionPath]:
-    """The path of every motion planned (a motion that reuses an earlier one takes its path)."""
+    """The path of every motion planned (a motion that reuses an earlier one takes its path).
+    Where motions cannot be planned, the error is the earliest one's, naming the others."""
     unique = [p for p in plans if p.reuses is None]
 
-    def planned(p: MotionPlan, examples: list[np.ndarray]) -> MotionPath:
-        return _plan_motion(cell, robot, subspace, world, p, max_step, lines, examples)
+    def planned(p: MotionPlan, examples: list[np.ndarray]) -> MotionPath | PlanningError:
+        try:
+            return _plan_motion(cell, robot, subspace, world, p, max_step, lines, examples)
+        except PlanningError as error:  # raised once every motion that can be planned is
+            return error
 
     # the first motion of each kind first; a path it had to search is tried for the others
     leaders, followers = leaders_and_followers(unique, _kind)
@@ -309,7 +313,13 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     alone = [p for p in leaders if _kind(p) not in wanted]
     leaders = [p for p in leaders if _kind(p) in wanted]
     paths = dict(zip((p.index for p in leaders), SharedWork(lambda p: planned(p, []), leaders).results()))
-    searched = {_kind(p): paths[p.index].transit for p in leaders if paths[p.index].plan_stats.get("searched")}
+    # a kind whose first motion failed: the others go round the same obstacles, and each search
+    # would spend the whole budget to fail the same way
+    failed_kinds = {_kind(p) for p in leaders if isinstance(paths[p.index], PlanningError)}
+    untried = [p for p in followers if _kind(p) in failed_kinds]
+    followers = [p for p in followers if _kind(p) not in failed_kinds]
+    searched = {_kind(p): paths[p.index].transit for p in leaders
+                if not isinstance(paths[p.index], PlanningError) and paths[p.index].plan_stats.get("searched")}
     # the followers furthest from their leader first: their example is the least likely to fit, and
     # a search is the longest work (started last, one core would finish it alone)
     leader_of = {_kind(p): p for p in leaders}
@@ -317,6 +327,7 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     following = {p.index for p in followers}
     paths |= dict(zip((p.index for p in rest), SharedWork(
         lambda p: planned(p, examples_for(_kind(p), searched) if p.index in following else []), rest).results()))
+    _raise_earliest_failure(plans, paths, untried)
     motions: list[MotionPath] = []
     for p in plans:
         if p.reuses is None:
@@ -326,6 +337,26 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
                                    scenes=p.scenes, plan_stats={"planner": "reused", "checks": 0, "time_s": 0.0},
                                    reuses=p.reuses))
     return motions
+
+
+def _raise_earliest_failure(plans: list[MotionPlan], paths: dict[int, MotionPath | PlanningError],
+                            untried: list[MotionPlan]) -> None:
+    """The earliest motion's PlanningError, if any failed, naming the other motions that failed
+    and those not tried (of a kind whose first motion failed)."""
+    failed = sorted(index for index, path in paths.items() if isinstance(path, PlanningError))
+    if not failed:
+        return
+    first = paths[failed[0]]
+    label = {p.index: p.label for p in plans}
+    notes = []
+    if failed[1:]:
+        notes.append("also not planned: " + ", ".join(label[i] for i in failed[1:]))
+    if untried:
+        notes.append("not tried, as the first of their kind failed: "
+                     + ", ".join(p.label for p in sorted(untried, key=lambda p: p.index)))
+    if not notes:
+        raise first
+    raise type(first)(f"{first}; {'; '.join(notes)}") from None
 
 
 def _ends_apart(plan: MotionPlan, other: MotionPlan) -> float:
