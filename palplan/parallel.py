@@ -146,7 +146,9 @@ class SharedWork:
         except BaseException:  # Ctrl-C here: the child's work is for no one now
             self.cancel()
             raise
-        self._process.join()
+        # not joined: the child ends on its own once it has sent its results (its exit, the
+        # teardown of its copy of the heap, takes milliseconds); multiprocessing reaps it at the
+        # next fork or at exit
         self.child_seconds = seconds
         done |= theirs
         out = []

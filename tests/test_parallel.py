@@ -23,12 +23,17 @@ def _both_cores(monkeypatch):
 
 
 ITEM_S = 0.01  # one item's work: long enough that both processes take items on a loaded machine
+CHILD_END_S = 5.0  # a child that sent its results has ended by then, even on a loaded machine
 
 
 def test_results_come_back_in_item_order_from_both_processes():
     pids = SharedWork(lambda i: (time.sleep(ITEM_S) or i * i, os.getpid()), range(40)).results()
     assert [value for value, _ in pids] == [i * i for i in range(40)]
     assert os.getpid() in {pid for _, pid in pids}  # the parent did its share
+    # the child ends on its own once its results are in (not waited for): none is left behind
+    ends_by = time.monotonic() + CHILD_END_S
+    while multiprocessing.active_children() and time.monotonic() < ends_by:
+        time.sleep(ITEM_S)
     assert not multiprocessing.active_children()
 
 

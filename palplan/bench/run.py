@@ -214,15 +214,18 @@ def main(argv: list[str] | None = None) -> int:
     figures = {"cell": args.cell, "optimiser": args.optimise, "default": job_figures(args.cell, 1, args.repeat, edits)}
     figures["default"]["command_wall_s"] = command_figures(args.cell, args.repeat, args.optimise)
     print_job("default plan", figures["default"])
+    # the cluttered cells before the long job and the shift: their heaps (the shift's gigabytes)
+    # make every fork after them slower, as the child's page tables are copied, which a cell
+    # planned in a process of its own does not see
+    if args.clutter:
+        figures["clutter"] = clutter_figures(args.clutter, max(1, args.repeat))
+        print_clutter(figures["clutter"], targets)
     if args.long_pallets > 0:
         figures["long_job"] = job_figures(args.cell, args.long_pallets, max(1, args.repeat), edits)
         print_job("long job", figures["long_job"])
     if args.shift_hours > 0 and not args.optimise:
         figures["production_shift"] = shift_figures(args.shift_cell, args.shift_hours)
         print_shift(figures["production_shift"])
-    if args.clutter:
-        figures["clutter"] = clutter_figures(args.clutter, max(1, args.repeat))
-        print_clutter(figures["clutter"], targets)
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
     print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:

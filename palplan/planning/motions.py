@@ -320,10 +320,11 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     followers = [p for p in followers if _kind(p) not in failed_kinds]
     searched = {_kind(p): paths[p.index].transit for p in leaders
                 if not isinstance(paths[p.index], PlanningError) and paths[p.index].plan_stats.get("searched")}
-    # the followers furthest from their leader first: their example is the least likely to fit, and
-    # a search is the longest work (started last, one core would finish it alone)
+    # the longest work first (started last, one core would finish it alone): the leaders with no
+    # example to try, then the followers furthest from their leader (their example is the least
+    # likely to fit)
     leader_of = {_kind(p): p for p in leaders}
-    rest = sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)])) + alone
+    rest = alone + sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)]))
     following = {p.index for p in followers}
     paths |= dict(zip((p.index for p in rest), SharedWork(
         lambda p: planned(p, examples_for(_kind(p), searched) if p.index in following else []), rest).results()))
