@@ -214,9 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     figures = {"cell": args.cell, "optimiser": args.optimise, "default": job_figures(args.cell, 1, args.repeat, edits)}
     figures["default"]["command_wall_s"] = command_figures(args.cell, args.repeat, args.optimise)
     print_job("default plan", figures["default"])
-    # the cluttered cells before the long job and the shift: their heaps (the shift's gigabytes)
-    # make every fork after them slower, as the child's page tables are copied, which a cell
-    # planned in a process of its own does not see
+    # the cluttered cells before the long job: its heap, left to this process, makes every fork
+    # after it slower (the child's page tables are copied), which a cell planned in a process of
+    # its own does not see (the shift is planned in a process of its own)
     if args.clutter:
         figures["clutter"] = clutter_figures(args.clutter, max(1, args.repeat))
         print_clutter(figures["clutter"], targets)
