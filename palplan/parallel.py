@@ -37,7 +37,9 @@ def forking() -> bool:
 
 
 class SharedWork:
-    """fn(item) for every item, started at once in a forked child; results() joins in."""
+    """fn(item) for every item, started at once in a forked child; results() takes the parent's
+    share, then the child's results (the child is not waited for: it ends on its own, and is
+    reaped at the next fork or at exit)."""
 
     def __init__(self, fn: Callable[[Any], Any], items: Sequence[Any], hold_from: int | None = None,
                  on_done: Callable[[int, int], None] | None = None) -> None:
@@ -146,8 +148,8 @@ class SharedWork:
         except BaseException:  # Ctrl-C here: the child's work is for no one now
             self.cancel()
             raise
-        # not joined: the child ends on its own once it has sent its results (its exit, the
-        # teardown of its copy of the heap, takes milliseconds); multiprocessing reaps it at the
+        # not waited for: the child ends on its own once it has sent its results (the kernel
+        # tears down its copy of the address space meanwhile); multiprocessing reaps it at the
         # next fork or at exit
         self.child_seconds = seconds
         done |= theirs

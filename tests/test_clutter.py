@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from palplan.bench.variants import load_variants
-from palplan.errors import PlanningError
+from palplan.errors import PlanningError, RetimingError
 from palplan.planning.shortcut import shortened, without_needless_vertices
 from palplan.planning.transit import subdivided
 
@@ -115,8 +115,8 @@ def test_motions_out_of_search_are_all_named_the_earliest_first():
     message = str(raised.value)
     assert message.startswith("motion 2 (grasp box 1 -> release box 1): ")
     failed, untried = message.split("also not planned: ")[1].split("; not tried, as the first of their kind failed: ")
-    assert "motion 3 (release box 1 -> grasp box 2)" in failed  # the first of the other kind
-    assert [f"motion {k} " in untried for k in range(4, 13)] == [True] * 9
+    assert failed == "'motion 3 (release box 1 -> grasp box 2)', 'motion 13 (release box 6 -> home)'"
+    assert [f"'motion {k} (" in untried for k in range(4, 13)] == [True] * 9
 
 
 def test_the_earliest_failed_motion_is_raised_whatever_order_they_were_planned_in():
@@ -125,9 +125,11 @@ def test_the_earliest_failed_motion_is_raised_whatever_order_they_were_planned_i
 
     plans = [SimpleNamespace(index=k, label=f"motion {k + 1}") for k in range(6)]
     paths = {5: PlanningError("motion 6: no transit"), 0: "a path", 2: OutOfTime("motion 3: out of time")}
-    with pytest.raises(OutOfTime, match=r"^motion 3: out of time; also not planned: motion 6$"):
+    with pytest.raises(OutOfTime, match=r"^motion 3: out of time; also not planned: 'motion 6'$"):
         _raise_earliest_failure(plans, paths, [])
     with pytest.raises(PlanningError, match=r"^motion 6: no transit; not tried, as the first of their kind "
-                                            r"failed: motion 2, motion 5$"):
+                                            r"failed: 'motion 2', 'motion 5'$"):
         _raise_earliest_failure(plans, {5: paths[5]}, [plans[4], plans[1]])
     _raise_earliest_failure(plans, {0: "a path"}, [])  # none failed: nothing raised
+    with pytest.raises(RetimingError, match=r"^motion 2: no law; also not planned: 'motion 3'$"):
+        _raise_earliest_failure(plans, {2: paths[2], 1: RetimingError("motion 2: no law")}, [])

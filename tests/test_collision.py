@@ -369,14 +369,19 @@ def test_witnesses_name_a_state_not_free_near_one_and_keep_the_latest_first():
         seen.append(float(x[0]))
         return not 0.55 <= x[0] <= 0.75
 
-    assert witnesses.first_not_free(row, valid) == -1 and not seen  # none yet
+    assert witnesses.nearest_not_free(row, valid) == -1 and not seen  # none yet
     for state in (5.0, 0.62, 0.31):  # 5.0 falls out: two are kept
         witnesses.add(np.array([state]))
-    assert witnesses.first_not_free(row, valid) == 6  # 0.31's nearest (0.3) is free: then 0.62's
+    assert witnesses.nearest_not_free(row, valid) == 6  # 0.31's nearest (0.3) is free: then 0.62's
     assert seen == pytest.approx([0.3, 0.6])
     seen.clear()
-    assert witnesses.first_not_free(row + 2.0, valid) == -1 and not seen  # both out of reach
-    assert witnesses.first_not_free(row, valid) == 6 and seen == pytest.approx([0.6])  # 0.62 first now
+    assert witnesses.nearest_not_free(row + 2.0, valid) == -1 and not seen  # both out of reach
+    assert witnesses.nearest_not_free(row, valid) == 6 and seen == pytest.approx([0.6])  # 0.62 first now
+    seen.clear()
+    witnesses.add(np.array([0.29]))  # 0.29 and 0.31 share their nearest state: it is tried once
+    assert witnesses.nearest_not_free(row, valid) == 6 and seen == pytest.approx([0.3, 0.6])
+    seen.clear()
+    assert witnesses.nearest_not_free(row[6:7], valid) == -1 and not seen  # one state: its own check's
 
 
 def test_rows_checked_with_witnesses_have_the_verdict_of_every_state(robot, cell):
@@ -394,14 +399,14 @@ def test_rows_checked_with_witnesses_have_the_verdict_of_every_state(robot, cell
     radii = displacement_bounds(robot, prims, cell.box.reach_from_tool, cell.robot.tool_frame, margin)
     step = cell.planner.check_step / float(np.linalg.norm(radii))  # rad: no point moves more between states
     decided = [0]
-    found = checker.witnesses.first_not_free
+    found = checker.witnesses.nearest_not_free
 
     def counted(states, valid):
         at = found(states, valid)
         decided[0] += at >= 0
         return at
 
-    checker.witnesses.first_not_free = counted
+    checker.witnesses.nearest_not_free = counted
     rng = np.random.default_rng(5)
     anchors = [rng.uniform(robot.lower, robot.upper) for _ in range(5)]
     verdicts = set()

@@ -4,6 +4,7 @@ the tool pose rebuilt from /tf against FK of the CSV, the boxes around their eve
 from __future__ import annotations
 
 import json
+import time
 import zlib
 
 import numpy as np
@@ -176,7 +177,6 @@ def test_layout_file_names_the_topics():
 def test_files_made_alongside_are_the_files_made_inline(plan_dir, monkeypatch):
     """The forked child and the parent share the files between them; the bytes are those made in
     one process, and the plan's own files."""
-    import multiprocessing
 
     from palplan.export.bundle import TRAJECTORY_FILES, BackgroundFiles, plot_segments
     from palplan.export.csv_file import csv_bytes
@@ -195,7 +195,7 @@ def test_files_made_alongside_are_the_files_made_inline(plan_dir, monkeypatch):
     assert {name: files[name] for name in PLOT_NAMES} == plots
     assert files["trajectory.csv"] == csv_bytes(as_exported(traj)) == (plan_dir / "trajectory.csv").read_bytes()
     assert exported_at > 0.0
-    assert not multiprocessing.active_children()
+    assert _children_end()
 
 
 def test_a_failed_plan_leaves_no_file_process_behind(cell, monkeypatch):
@@ -208,6 +208,7 @@ def test_a_failed_plan_leaves_no_file_process_behind(cell, monkeypatch):
 
     def failing(cell_path, pallets, on_assembled):
         def hook(c, robot, tasks, traj):
+            assert _children_end()  # the stages' children, not waited for, are gone before the files'
             on_assembled(c, robot, tasks, traj)
             assert multiprocessing.active_children()  # the files have started
             raise PlanningError("the checks failed")  # as plan does after a failed check
@@ -215,7 +216,22 @@ def test_a_failed_plan_leaves_no_file_process_behind(cell, monkeypatch):
 
     with pytest.raises(PlanningError):
         planned_files(cell.path, 1, "test", plan_fn=failing)
-    assert not multiprocessing.active_children()
+    assert _children_end()
+
+
+CHILD_END_S = 5.0  # a child that sent its results (or was killed) has ended by then, even on a loaded machine
+_POLL_S = 0.002  # how often the tests look whether a child is still there
+
+
+def _children_end() -> bool:
+    """Whether every child process has ended within CHILD_END_S (a finished child of SharedWork's
+    is not waited for: it ends on its own)."""
+    import multiprocessing
+
+    ends_by = time.monotonic() + CHILD_END_S
+    while multiprocessing.active_children() and time.monotonic() < ends_by:
+        time.sleep(_POLL_S)
+    return not multiprocessing.active_children()
 
 
 def test_a_long_series_is_drawn_as_an_envelope_that_keeps_every_peak():

@@ -33,7 +33,7 @@ def test_results_come_back_in_item_order_from_both_processes():
     # the child ends on its own once its results are in (not waited for): none is left behind
     ends_by = time.monotonic() + CHILD_END_S
     while multiprocessing.active_children() and time.monotonic() < ends_by:
-        time.sleep(ITEM_S)
+        time.sleep(_POLL_S)
     assert not multiprocessing.active_children()
 
 

@@ -160,3 +160,22 @@ def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell)
     assert sides_seen == {0, 1} and len(raised) >= len(lifts)
     assert any(len(polyline) == 3 for polyline in raised)  # both ends raised, where both are in reach
     assert not list(_raised_examples(result.cell, robot, subspace, [], ends))  # nothing to raise
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4), min_size=2, max_size=9),
+       st.floats(0.005, 0.5))
+def test_a_polyline_is_split_into_the_same_bits_segment_by_segment_or_in_one_pass(points, max_step):
+    import palplan.planning.transit as transit
+
+    points = np.array(points)
+    few = transit._FEW_POINTS
+    try:
+        transit._FEW_POINTS = len(points)  # segment by segment
+        by_segment = transit.subdivided(points, max_step)
+        transit._FEW_POINTS = 0  # in one pass
+        at_once = transit.subdivided(points, max_step)
+    finally:
+        transit._FEW_POINTS = few
+    assert np.array_equal(by_segment, at_once)
+    assert np.array_equal(by_segment[[0, -1]], points[[0, -1]])

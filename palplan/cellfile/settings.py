@@ -165,7 +165,7 @@ SETTINGS: tuple[Setting, ...] = (
     S("planner.screen_every", 32, "", integer(0, _MOST_STEPS),
       "a row of states is first checked every this many states: most that collide stop there (0: no screen)"),
     S("planner.witnesses", 4, "", integer(0, _MOST_WITNESSES),
-      "states last found not free kept per scene: a row passing near one checks there first (0: none)"),
+      "states last found not free kept per path checker: a row passing near one checks there first (0: none)"),
     S("planner.witness_radius_rad", 0.5, "rad", number(min_value=0.0),
       "a row checks its state nearest a witness first when this near it (the six joints, 2-norm)"),
     S("planner.line_point_spacing_m", 0.01, "m", number(min_value=MIN_STEP_M), "IK points along the vertical lines"),

@@ -320,14 +320,21 @@ class Witnesses:
         self.keep, self._radius_squared = keep, radius * radius
         self._states: list[np.ndarray] = []
 
-    def first_not_free(self, states: np.ndarray, valid: Callable[[np.ndarray], bool]) -> int:
+    def nearest_not_free(self, states: np.ndarray, valid: Callable[[np.ndarray], bool]) -> int:
         """The index of the row's state nearest a witness, within the radius, that `valid` finds not
-        free (that witness then comes first), or -1."""
+        free (that witness then comes first), or -1: none found so (the row may still not be free).
+        A row of one state is left to its own check; each state is tried once."""
+        if len(states) < 2:
+            return -1
+        tried: set[int] = set()
         for number, witness in enumerate(self._states):
             offsets = states - witness
             distances = np.einsum("ij,ij->i", offsets, offsets)
             nearest = int(np.argmin(distances))
-            if distances[nearest] <= self._radius_squared and not valid(states[nearest]):
+            if distances[nearest] > self._radius_squared or nearest in tried:
+                continue
+            tried.add(nearest)
+            if not valid(states[nearest]):
                 self._states.insert(0, self._states.pop(number))
                 return nearest
         return -1
@@ -368,7 +375,7 @@ class PathChecker:
         return self.first_not_free(states) < 0
 
     def first_not_free(self, states: np.ndarray) -> int:
-        at = self.witnesses.first_not_free(states, self.fine.valid)
+        at = self.witnesses.nearest_not_free(states, self.fine.valid)
         if at < 0:
             at = first_not_free(states, self.fine, self.levels, self.screen_every)
             if at >= 0:

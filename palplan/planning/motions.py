@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from collections.abc import Iterator
@@ -13,7 +14,7 @@ from palplan.cellfile.pattern import BoxTask, footprint_half, placed_box_name, r
 from palplan.cellfile.schema import Cell
 from palplan.collision.fast import FastWorld, LazyPathChecker
 from palplan.collision.world import CONVEYOR_BOX, HELD_BOX, Scene, box_in_tool_frame
-from palplan.errors import PlanningError, UnreachableError
+from palplan.errors import PlanningError, RetimingError, UnreachableError
 from palplan.geometry import invert, make_pose, rot_z, translate
 from palplan.ik.solve import IKResult, solve_ik
 from palplan.parallel import SharedWork
@@ -145,6 +146,7 @@ def diagnose_unreachable(cell: Cell, robot: RobotModel, targets: list[np.ndarray
 ON_VERTICAL_M = 1e-10
 _VERTICAL_HALVINGS = 4  # the spacing of a line held onto the vertical is halved at most this often
 Lines = dict[bytes, tuple[VerticalLine, dict[float, VerticalLine | None]]]  # by rest state: the spec's, longer
+Failure = PlanningError | RetimingError  # a motion's, raised once every motion that can be planned is
 
 
 def rest_lines(cell: Cell, robot: RobotModel, subspace: LevelSubspace, tasks: list[BoxTask],
@@ -299,10 +301,11 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     Where motions cannot be planned, the error is the earliest one's, naming the others."""
     unique = [p for p in plans if p.reuses is None]
 
-    def planned(p: MotionPlan, examples: list[np.ndarray]) -> MotionPath | PlanningError:
+    def planned(p: MotionPlan, examples: list[np.ndarray]) -> MotionPath | Failure:
         try:
             return _plan_motion(cell, robot, subspace, world, p, max_step, lines, examples)
-        except PlanningError as error:  # raised once every motion that can be planned is
+        except (PlanningError, RetimingError) as error:  # raised once every motion that can be planned is
+            error.__traceback__ = error.__context__ = None  # not the search's frames, kept till then
             return error
 
     # the first motion of each kind first; a path it had to search is tried for the others
@@ -315,11 +318,11 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     paths = dict(zip((p.index for p in leaders), SharedWork(lambda p: planned(p, []), leaders).results()))
     # a kind whose first motion failed: the others go round the same obstacles, and each search
     # would spend the whole budget to fail the same way
-    failed_kinds = {_kind(p) for p in leaders if isinstance(paths[p.index], PlanningError)}
+    failed_kinds = {_kind(p) for p in leaders if isinstance(paths[p.index], Failure)}
     untried = [p for p in followers if _kind(p) in failed_kinds]
     followers = [p for p in followers if _kind(p) not in failed_kinds]
     searched = {_kind(p): paths[p.index].transit for p in leaders
-                if not isinstance(paths[p.index], PlanningError) and paths[p.index].plan_stats.get("searched")}
+                if not isinstance(paths[p.index], Failure) and paths[p.index].plan_stats.get("searched")}
     # the longest work first (started last, one core would finish it alone): the leaders with no
     # example to try, then the followers furthest from their leader (their example is the least
     # likely to fit)
@@ -340,24 +343,29 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     return motions
 
 
-def _raise_earliest_failure(plans: list[MotionPlan], paths: dict[int, MotionPath | PlanningError],
+def _raise_earliest_failure(plans: list[MotionPlan], paths: dict[int, MotionPath | Failure],
                             untried: list[MotionPlan]) -> None:
-    """The earliest motion's PlanningError, if any failed, naming the other motions that failed
-    and those not tried (of a kind whose first motion failed)."""
-    failed = sorted(index for index, path in paths.items() if isinstance(path, PlanningError))
+    """The earliest motion's error, if any failed, naming the other motions that failed and those
+    not tried (of a kind whose first motion failed)."""
+    failed = sorted(index for index, path in paths.items() if isinstance(path, Failure))
     if not failed:
         return
     first = paths[failed[0]]
     label = {p.index: p.label for p in plans}
+
+    def named(labels: list[str]) -> str:
+        return ", ".join(f"'{name}'" for name in labels)
+
     notes = []
     if failed[1:]:
-        notes.append("also not planned: " + ", ".join(label[i] for i in failed[1:]))
+        notes.append("also not planned: " + named([label[i] for i in failed[1:]]))
     if untried:
         notes.append("not tried, as the first of their kind failed: "
-                     + ", ".join(p.label for p in sorted(untried, key=lambda p: p.index)))
-    if not notes:
-        raise first
-    raise type(first)(f"{first}; {'; '.join(notes)}") from None
+                     + named([p.label for p in sorted(untried, key=lambda p: p.index)]))
+    if notes:
+        first = copy.copy(first)
+        first.args = (f"{first}; {'; '.join(notes)}",)
+    raise first
 
 
 def _ends_apart(plan: MotionPlan, other: MotionPlan) -> float:

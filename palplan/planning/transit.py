@@ -47,18 +47,28 @@ class _RowMotionValidator(ob.MotionValidator):
         return bool(self._edge_free(np.array([a[0:self._dims], b[0:self._dims]])))
 
 
+_FEW_POINTS = 5  # up to this many, a polyline is split segment by segment (quicker than one pass)
+
+
 def subdivided(points: np.ndarray, max_step: float) -> np.ndarray:
     """The polyline's points with straight subdivisions, no two neighbours further apart than
     max_step (2-norm); every segment split into equal parts, its end vertex exact (a segment's
-    states are the same, bit for bit, in any polyline)."""
+    states are the same, bit for bit, in any polyline). Segment by segment for a few points (the
+    planner's candidates), in one pass for many (the time law's samples): the same bits."""
     parts = np.maximum(1, np.ceil(np.linalg.norm(np.diff(points, axis=0), axis=1) / max_step).astype(int))
-    rows = [points[:1]]
-    for k, count in enumerate(parts.tolist()):
-        start, end = points[k], points[k + 1]
-        segment = start + (end - start) * (np.arange(1, count + 1) / count)[:, None]
-        segment[-1] = end
-        rows.append(segment)
-    return np.concatenate(rows)
+    if len(points) <= _FEW_POINTS:
+        rows = [points[:1]]
+        for k, count in enumerate(parts.tolist()):
+            start, end = points[k], points[k + 1]
+            segment = start + (end - start) * (np.arange(1, count + 1) / count)[:, None]
+            segment[-1] = end
+            rows.append(segment)
+        return np.concatenate(rows)
+    interval = np.repeat(np.arange(len(parts)), parts)  # the segment each new point lies on
+    fraction = (np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts) + 1) / parts[interval]
+    states = np.vstack([points[:1], points[interval] + (points[interval + 1] - points[interval]) * fraction[:, None]])
+    states[np.cumsum(parts)] = points[1:]  # each vertex exactly
+    return states
 
 
 def polyline_valid(is_valid: Callable[[np.ndarray], bool], points: np.ndarray, max_step: float) -> bool:

@@ -77,7 +77,7 @@ def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np
         if norm < 1e-9:
             continue
         direction /= norm
-        top = min(speed / max(abs(d), 1e-12) for speed, d in zip(top_speeds, direction.tolist()))
+        top = min(speed / max(abs(d), 1e-12) for speed, d in zip(top_speeds, direction.tolist(), strict=True))
         out[i] = direction * top * fraction * 0.5 * (1.0 + float(u @ w))
     return out
 
