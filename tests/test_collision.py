@@ -98,7 +98,7 @@ class _Distance:
 @given(st.lists(st.floats(-1.0, 11.0), max_size=4), st.integers(0, 4), st.integers(2, 400),
        st.sampled_from([0, 1, 7, 32]))
 def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, reach, count, screen):
-    from palplan.collision.fast import first_not_free, states_free
+    from palplan.collision.fast import first_not_free
 
     step = 10.0 / count  # neighbours are one step of motion apart
     states = (np.arange(count + 1) * step)[:, None]
@@ -106,11 +106,11 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
     coarse = _Distance(obstacles, 0.3 + reach * step)
     every = all(fine.valid(s) for s in states)
     fine.calls = 0
-    assert states_free(states, fine, [(coarse, reach)], screen) == every
+    assert (first_not_free(states, fine, [(coarse, reach)], screen) < 0) == every
     if every and not obstacles:
         assert fine.calls + coarse.calls <= count + 1  # never more checks than one per state
     wide = _Distance(obstacles, 0.3 + 4 * reach * step)  # a wider level first: the same verdict
-    assert states_free(states, fine, [(wide, 4 * reach), (coarse, reach)], screen) == every
+    assert (first_not_free(states, fine, [(wide, 4 * reach), (coarse, reach)], screen) < 0) == every
     # the state it names is one that is not free
     at = first_not_free(states, fine, [(wide, 4 * reach), (coarse, reach)], screen)
     assert (at < 0) == every and (every or not fine.valid(states[at]))
@@ -119,13 +119,13 @@ def test_coarse_pass_gives_the_same_verdict_as_checking_every_state(obstacles, r
 def test_a_path_that_collides_over_a_stretch_is_refuted_in_a_few_checks():
     """A candidate transit that bulges into an obstacle collides over many neighbouring states:
     the sparse screen finds it without the states before it being checked one by one."""
-    from palplan.collision.fast import states_free
+    from palplan.collision.fast import first_not_free
 
     screen, count = 32, 1000
     states = (np.arange(count + 1) * 0.01)[:, None]  # 0 .. 10
     fine = _Distance(np.linspace(8.0, 9.0, 21), 0.3)  # the last fifth of the path collides
     coarse = _Distance(fine.obstacles, 0.3 + 2 * 0.01)
-    assert not states_free(states, fine, [(coarse, 2)], screen)
+    assert first_not_free(states, fine, [(coarse, 2)], screen) >= 0
     assert fine.calls + coarse.calls <= count // screen + 1
 
 

@@ -257,12 +257,6 @@ class FastChecker:
         return found
 
 
-def states_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
-                screen_every: int) -> bool:
-    """Whether every state is free for `fine` (first_not_free finds none)."""
-    return first_not_free(states, fine, levels, screen_every) < 0
-
-
 def first_not_free(states: np.ndarray, fine: FastChecker, levels: Sequence[tuple[FastChecker, int]],
                    screen_every: int) -> int:
     """The index of a state found not free for `fine` (the first the checks came upon: the screen

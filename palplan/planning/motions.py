@@ -328,9 +328,9 @@ def planned_motions(cell: Cell, robot: RobotModel, subspace: LevelSubspace, plan
     # likely to fit)
     leader_of = {_kind(p): p for p in leaders}
     rest = alone + sorted(followers, key=lambda p: -_ends_apart(p, leader_of[_kind(p)]))
-    following = {p.index for p in followers}
+    examples = {p.index: examples_for(_kind(p), searched) for p in followers}
     paths |= dict(zip((p.index for p in rest), SharedWork(
-        lambda p: planned(p, examples_for(_kind(p), searched) if p.index in following else []), rest).results()))
+        lambda p: planned(p, examples.get(p.index, [])), rest).results()))
     _raise_earliest_failure(plans, paths, untried)
     motions: list[MotionPath] = []
     for p in plans:
