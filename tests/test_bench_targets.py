@@ -31,7 +31,7 @@ def test_the_shipped_targets_are_issue_5s():
     assert (targets.default_plan_wall_s, targets.planning_stage_wall_s, targets.long_job_wall_s) == (2.0, 0.1, 10.0)
     assert (targets.ratio_to_physical_bound, targets.speedup_vs_report_controller) == (1.25, 4.0)
     on_default = {(o.trajectory_s, o.compared_on) for o in targets.others if o.compared_on == "default"}
-    assert on_default == {(20.8, "default"), (19.7, "default")}
+    assert on_default == {(20.8, "default"), (19.7, "default"), (29.44, "default"), (169.16, "default")}
 
 
 def test_wall_times_and_the_planning_stage_are_met_or_not():
@@ -61,8 +61,8 @@ def test_the_other_planners_are_compared_on_their_own_cell_only():
     targets = load_targets(TARGETS)
     others = len(targets.others)
     rows = target_rows(targets, "default", figures(20.0), None)[-others:]
-    between = [row for row in rows if row.status != NOT_COMPARED]  # 20.8 s and 19.7 s
-    assert [row.status for row in between] == [MET, NOT_MET]
+    between = [row for row in rows if row.status != NOT_COMPARED]  # 20.8, 19.7, 29.44 and 169.16 s
+    assert [row.status for row in between] == [MET, NOT_MET, MET, MET]
     assert "breaks the jerk limit" in between[0].note and "passes every check" in between[0].note
     elsewhere = target_rows(targets, "square_base", figures(10.0), None)[-others:]
     assert {row.status for row in elsewhere} == {NOT_COMPARED}
@@ -70,7 +70,8 @@ def test_the_other_planners_are_compared_on_their_own_cell_only():
     # a cluttered cell is held against roboplan's figure on that cell only
     fence = [row for row in target_rows(targets, "clutter_fence", figures(20.0), None)[-others:]
              if row.status != NOT_COMPARED]
-    assert len(fence) == 1 and "roboplan" in fence[0].target
+    assert [row.status for row in fence] == [NOT_MET, MET, MET]  # 19.5 s; jerk-limited 30.85 s; level 154.32 s
+    assert all("roboplan" in row.target for row in fence)
 
 
 @settings(max_examples=200, deadline=None)

@@ -26,7 +26,7 @@ from palplan.bench.bounds import line_aware_bound, physical_bound
 from palplan.bench.clutter import clutter_figures, print_clutter
 from palplan.bench.path_bound import path_bound
 from palplan.bench.shift import print_shift, shift_figures
-from palplan.bench.targets import load_targets, target_rows
+from palplan.bench.targets import NOT_COMPARED, load_targets, target_rows
 from palplan.collision.check import SceneChecker
 from palplan.collision.fast import FastChecker
 from palplan.errors import CellError
@@ -229,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = target_rows(targets, figures["default"]["cell_name"], figures["default"], figures.get("long_job"))
     print(f"targets ({targets.path}){', with the optimiser' if args.optimise else ''}:")
     for row in rows:
-        print("  " + row.line())
+        if row.status != NOT_COMPARED:  # the other cells' planners are printed with their cells
+            print("  " + row.line())
     figures["targets"] = {"file": targets.path, "rows": [asdict(row) for row in rows]}
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
     print(f"wrote {args.out}/bench.json")

@@ -6,7 +6,8 @@ cell's limits (URDF velocities, the cell's accelerations and jerks), the cell's 
 placed and waiting as palplan's segments list them, the held box on the tool, and the clearance as
 padding. It plans each motion with RRT-Connect (seeded), shortcuts it and times it with TOPP-RA at
 the cell's sample period; the dwells are palplan's. The result is written as a palplan trajectory
-CSV and checked by `palplan validate`.
+CSV and checked by `palplan validate`; roboplan's paths are written too (paths.json), for
+retime.py.
 
 Run it with a Python that has roboplan (README.md beside this file), after `palplan plan`:
 
@@ -42,6 +43,7 @@ import roboplan.toppra as rt
 HELD_BOX = "held_box"
 CONVEYOR_BOX = "conveyor_box"
 COLOR = np.array([0.5, 0.5, 0.5, 1.0])
+LEVEL_TOLERANCE = 0.005  # rad: roboplan's PoseConstraint projects within this of its bounds (its default)
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,7 @@ class CellScene:
         self.held_placement = self.scene.forwardKinematics(home, tool, carrier) @ translation(
             [0.0, 0.0, self.box_size[2] / 2.0])
         self.carrier = carrier
+        self.tool = tool
         self.dynamic: list[str] = []
 
     def _settle(self, name: str, robot_side: bool = False) -> None:
@@ -249,6 +252,7 @@ class Options:
     shortcut_iters: int  # 0: no shortcutting
     mode: str  # TOPP-RA's spline fitting
     connect: bool  # RRT-Connect, else RRT with goal biasing
+    level: float | None  # held motions: the tool's roll and pitch kept within this, rad (no shortcutting)
 
 
 def plan_motions(cell_scene: CellScene, plan: Plan,
@@ -270,17 +274,29 @@ def plan_motions(cell_scene: CellScene, plan: Plan,
         shortcut_options = rc.PathShortcuttingOptions(group_name="", max_step_size=options.step,
                                                       max_iters=options.shortcut_iters, seed=options.seed)
         names = scene.getJointNames()
+        constraints = [level_constraint(cell_scene, options.level)] if options.level is not None and motion.held else []
         began, began_cpu = time.perf_counter(), time.thread_time()
         scene.setRngSeed(options.seed)
         rrt = rr.RRT(scene, rrt_options)
         rrt.setRngSeed(options.seed)
-        path = rrt.plan(rc.JointConfiguration(names, motion.start), rc.JointConfiguration(names, motion.goal))
-        if options.shortcut_iters > 0:
+        path = rrt.plan(rc.JointConfiguration(names, motion.start), rc.JointConfiguration(names, motion.goal),
+                        constraints)
+        if options.shortcut_iters > 0 and not constraints:  # the shortcutter does not keep constraints
             path = rc.PathShortcutter(scene, shortcut_options).shortcut(path)
         spent += time.perf_counter() - began
         cpu += time.thread_time() - began_cpu
         paths.append(path)
     return paths, spent, cpu
+
+
+def level_constraint(cell_scene: CellScene, bound: float) -> rr.PoseConstraint:
+    """The tool's roll and pitch, from tool z straight down, within +-bound; its position and yaw
+    free. Within the tilt limit over sqrt(2), less the projection's tolerance, the tilt (the angle
+    of tool z from the vertical) is within the limit wherever the constraint holds."""
+    inf = math.inf
+    down = np.diag([1.0, -1.0, -1.0, 1.0])  # the region frame: z down, as the level tool's
+    return rr.PoseConstraint(cell_scene.scene, "", cell_scene.tool, np.array([-inf, -inf, -inf, -bound, -bound, -inf]),
+                             np.array([inf, inf, inf, bound, bound, inf]), down)
 
 
 def time_paths(cell_scene: CellScene, plan: Plan, paths: list[rc.JointPath],
@@ -372,19 +388,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--max-time", type=float, default=10.0, help="RRT's time per motion, s")
     parser.add_argument("--shortcut-iters", type=int, default=100, help="shortcutting iterations (0: none)")
     parser.add_argument("--plain-rrt", action="store_true", help="RRT with goal biasing, not RRT-Connect")
+    parser.add_argument("--level", action="store_true",
+                        help="held motions planned with the tool kept level (a PoseConstraint within the tilt "
+                             "limit), not shortcut")
     parser.add_argument("--mode", default="Hermite", choices=[m.name for m in rt.SplineFittingMode],
                         help="TOPP-RA's spline fitting")
     parser.add_argument("--margin", type=float, help="kept between bodies, m (default: motion.clearance_min_m)")
     return parser.parse_args(argv)
 
 
-def run(args: argparse.Namespace, cell: dict, plan: Plan) -> tuple[tuple[np.ndarray, ...], dict[str, list[float]]]:
-    """Plan and time the motions --repeats times: the first run's samples, and every run's seconds
-    (planning: wall time, planning_cpu: the thread's CPU time, toppra: wall time)."""
+def run(args: argparse.Namespace, cell: dict, plan: Plan
+        ) -> tuple[tuple[np.ndarray, ...], list[rc.JointPath], dict[str, list[float]]]:
+    """Plan and time the motions --repeats times: the first run's samples and paths, and every
+    run's seconds (planning: wall time, planning_cpu: the thread's CPU time, toppra: wall time)."""
+    tilt = math.radians(float(cell["motion"]["tilt_max_deg"]))
+    level = tilt / math.sqrt(2.0) - LEVEL_TOLERANCE if args.level else None
     options = Options(args.seed, args.step, args.connection, args.max_time, args.shortcut_iters, args.mode,
-                      not args.plain_rrt)
+                      not args.plain_rrt, level)
     planning, planning_cpu, timing = [], [], []
     first: tuple[np.ndarray, ...] | None = None
+    first_paths: list[rc.JointPath] = []
     for _ in range(max(1, args.repeats)):
         cell_scene = CellScene(args.cell, cell, plan, margin=args.margin)
         paths, spent, spent_cpu = plan_motions(cell_scene, plan, options)
@@ -394,21 +417,29 @@ def run(args: argparse.Namespace, cell: dict, plan: Plan) -> tuple[tuple[np.ndar
         timing.append(spent_timing)
         samples = assemble(plan, trajectories)
         if first is None:
-            first = samples
+            first, first_paths = samples, paths
         elif not np.array_equal(first[0], samples[0]):
             print("note: the runs gave different trajectories; the first is written")
-    return first, {"planning": planning, "planning_cpu": planning_cpu, "toppra": timing}
+    return first, first_paths, {"planning": planning, "planning_cpu": planning_cpu, "toppra": timing}
+
+
+def write_paths(path: Path, plan: Plan, paths: list[rc.JointPath]) -> None:
+    """roboplan's paths (the waypoints after shortcutting) with each motion's event, for retime.py."""
+    motions = [{"waypoints": np.asarray(p.positions, dtype=float).tolist(), "held": m.held,
+                "event": None if m.event is None else list(m.event)} for m, p in zip(plan.motions, paths)]
+    path.write_text(json.dumps({"sample_period_s": plan.period, "dwell_s": plan.dwell, "motions": motions}) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     cell = tomllib.loads(args.cell.read_text())
     plan = read_plan(args.plan / "trajectory.json" if args.plan.is_dir() else args.plan, cell)
-    (q, qd, qdd, box), seconds = run(args, cell, plan)
+    (q, qd, qdd, box), paths, seconds = run(args, cell, plan)
     planning, timing = seconds["planning"], seconds["toppra"]
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "trajectory.csv"
     write_csv(csv_path, plan.period, q, qd, qdd, box)
+    write_paths(args.out / "paths.json", plan, paths)
     duration = (len(q) - 1) * plan.period
     name = cell["cell"]["name"]
     print(f"roboplan {rc.__version__} on {name}: {len(plan.motions)} motions, seed {args.seed}")
