@@ -9,10 +9,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from palplan.bench.variants import load_variants
 from palplan.errors import PlanningError, RetimingError
-from palplan.planning.shortcut import shortened, without_needless_vertices
+from palplan.planning.shortcut import shortened, smoothed, without_needless_vertices
 from palplan.planning.transit import subdivided
 
 from .conftest import ROOT
@@ -91,6 +93,30 @@ def test_a_shortcut_across_an_obstacle_is_not_taken():
     assert np.max(short[:, 1]) > 1.5  # still over the wall's end
     assert np.array_equal(without_needless_vertices(np.array([[0.0, 0.0], [2.0, 0.0]]), _wall_free),
                           [[0.0, 0.0], [2.0, 0.0]])  # a straight piece is the path's own: kept as it is
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(1.6, 4.0), st.floats(-1.0, 3.0), st.integers(1, 3))
+def test_smoothing_pulls_a_via_in_and_never_through_the_wall(height, off, rounds):
+    """A via put off the way (a random sample of the search, say) is pulled towards its
+    neighbours' line, so the path gets shorter, but only as far as the wall's end allows: every
+    piece kept is checked, and the via stays over the end."""
+    path = np.array([[0.0, 0.0], [0.5 + off * 0.1, height], [2.0, 0.0]])
+    assume(_wall_free(path))
+
+    def length(points: np.ndarray) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+    smooth = smoothed(path, (_wall_free,), length, rounds, (0.5, 0.25))
+    assert _wall_free(smooth) and len(smooth) == 3
+    assert np.array_equal(smooth[[0, -1]], path[[0, -1]])
+    assert length(smooth) <= length(path)
+    assert smooth[1, 1] > 1.5
+    down = [np.array([path[0], path[1] + step * (np.array([path[1, 0], 0.0]) - path[1]), path[2]])
+            for step in (0.5, 0.25)]  # part of the way to the line between its neighbours
+    if any(_wall_free(c) for c in down):  # shorter, so taken where free
+        assert length(smooth) < length(path) - 1e-6
+    assert np.array_equal(smoothed(path, (_wall_free,), length, 0, (0.5,)), path)  # no rounds: as it was
 
 
 def test_a_motion_out_of_search_names_the_motion_the_bodies_and_the_settings():

@@ -156,8 +156,11 @@ def test_the_shift_validates_and_a_grasp_moved_before_its_arrival_fails(planned,
     assert main(["validate", str(folder / "trajectory.json")]) == 0
     capsys.readouterr()
     record = json.loads((folder / "trajectory.json").read_text())["production"]
-    wait = next(e for e in record["events"] if e["kind"] == "wait" and e["cause"] == NO_BOX
-                and e["until"] - e["t"] > 0.5 and e["t"] > 5.0)
+    arrivals = {e["box"]: e["t"] for e in record["events"] if e["kind"] == "arrival"}
+    grasps = {e["box"]: e["t"] for e in record["events"] if e["kind"] == "grasp"}
+    # a wait long enough that, taken out, its box's grasp comes a clear 0.1 s before the box arrives
+    wait = next(e for e in record["events"] if e["kind"] == "wait" and e["cause"] == NO_BOX and e["t"] > 5.0
+                and grasps[e["box"]] - (e["until"] - e["t"]) < arrivals[e["box"]] - 0.1)
     rows = _rows(folder / "trajectory.csv")
     period = result.cell.motion.sample_period
     first, last = round(wait["t"] / period) + 1, round(wait["until"] / period)

@@ -19,12 +19,13 @@ def path_length(points: np.ndarray) -> float:
 
 
 def shortened(points: np.ndarray, segment_free: SegmentFree, roomy_free: SegmentFree, cost: PathCost, tries: int,
-              via_samples: int, rng: np.random.Generator) -> np.ndarray:
+              via_samples: int, rng: np.random.Generator, smoothing_rounds: int = 0,
+              smoothing_steps: tuple[float, ...] = ()) -> np.ndarray:
     """The polyline with its needless vertices dropped, then replaced by the cheapest path through
     one or two of `via_samples` points along it (free with room to spare, else free), then `tries`
-    random shortcuts between two points along it (free with room), and its vertices dropped
-    again. Room lets the time law pass a via at speed, bowing off the polyline. Deterministic
-    for a given rng."""
+    random shortcuts between two points along it (free with room), then its vertices pulled
+    towards their neighbours (smoothed), and its vertices dropped again. Room lets the time law
+    pass a via at speed, bowing off the polyline. Deterministic for a given rng."""
     path = without_needless_vertices(points, segment_free)
     path = fewest_vias(path, (roomy_free, segment_free), cost, via_samples)
     current = cost(path)
@@ -32,7 +33,40 @@ def shortened(points: np.ndarray, segment_free: SegmentFree, roomy_free: Segment
         if len(path) < 3:
             break
         path, current = _random_shortcut(path, current, roomy_free, cost, rng)
+    path = smoothed(path, (roomy_free, segment_free), cost, smoothing_rounds, smoothing_steps)
     return without_needless_vertices(path, segment_free)
+
+
+def smoothed(path: np.ndarray, checks: tuple[SegmentFree, ...], cost: PathCost, rounds: int,
+             steps: tuple[float, ...]) -> np.ndarray:
+    """Each inner vertex moved towards the nearest point of the straight line between its two
+    neighbours, by the first of `steps` (fractions of the way) that makes the path cheaper and
+    keeps its two pieces free by one of `checks` (room first); for up to `rounds` rounds, until
+    a round moves none. A vertex a random sample of the search put off the way is pulled in."""
+    current = cost(path) if rounds > 0 and len(path) > 2 else 0.0
+    for _ in range(rounds):
+        moved = False
+        for i in range(1, len(path) - 1):
+            before, vertex, after = path[i - 1], path[i], path[i + 1]
+            target = _nearest_on_segment(before, after, vertex)
+            for step in steps:
+                candidate = path.copy()
+                candidate[i] = vertex + step * (target - vertex)
+                candidate_cost = cost(candidate)
+                if candidate_cost >= current:
+                    continue
+                if any(free(candidate[i - 1:i + 2]) for free in checks):
+                    path, current, moved = candidate, candidate_cost, True
+                    break
+        if not moved:
+            break
+    return path
+
+
+def _nearest_on_segment(a: np.ndarray, b: np.ndarray, point: np.ndarray) -> np.ndarray:
+    piece = b - a
+    share = float(np.dot(point - a, piece)) / max(float(np.dot(piece, piece)), np.finfo(float).tiny)
+    return a + piece * min(max(share, 0.0), 1.0)
 
 
 def without_needless_vertices(points: np.ndarray, segment_free: SegmentFree) -> np.ndarray:

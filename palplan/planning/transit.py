@@ -179,12 +179,12 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
         except RetimingError as error:
             raise RetimingError(f"{label}: shortening the transit: {error}") from None
 
-    def short(points: np.ndarray, planner: str) -> tuple[np.ndarray, dict]:
+    def short(points: np.ndarray, planner: str, smoothing: int) -> tuple[np.ndarray, dict]:
         shortcut_began, shortcut_checks = time.perf_counter(), count()
         stats.update(searched=True, searched_length_rad=path_length(points))
         searched = points
         points = shortened(points, free_polyline, roomy_polyline, cost, settings.shortcut_tries, settings.via_samples,
-                           np.random.default_rng(seed))
+                           np.random.default_rng(seed), smoothing, settings.smoothing_steps)
         stats.update(shortcut_s=time.perf_counter() - shortcut_began, shortcut_checks=count() - shortcut_checks)
         if not free_polyline(points):  # a kept stretch split into states no shortcut checked
             stats["shortening_refused"] = True
@@ -205,7 +205,7 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     for number, vias in enumerate(examples, start=1):
         polyline = np.vstack([x_start, vias, x_goal])
         if free_polyline(polyline):
-            return short(polyline, f"example {number}")
+            return short(polyline, f"example {number}", 0)  # its vias were smoothed with its search
     lower, upper = planning_bounds(robot, x_start, x_goal, settings)
     ompl_began, ompl_checks = time.perf_counter(), count()
 
@@ -236,7 +236,7 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
                                     "raise planner.max_state_checks or planner.time_budget_s, or widen "
                                     "planner.a1_margin_deg / planner.a6_margin_deg") from None
     stats.update(ompl_s=time.perf_counter() - ompl_began, ompl_checks=count() - ompl_checks)
-    return short(path, settings.algorithm)
+    return short(path, settings.algorithm, settings.smoothing_rounds)
 
 
 def _segment_of(points: np.ndarray, max_step: float, index: int) -> int:
