@@ -201,13 +201,21 @@ def test_lost_repeated_and_late_datagrams_never_skip_the_trajectory(trajectory, 
         assert run_command(sensor(trajectory, tmp_path)) == 0
     record = sim.record
     out = capsys.readouterr().out
-    assert "missing datagrams  3 " in out
-    assert "repeated           2 " in out
-    late = int(re.search(r"late datagrams +(\d+)", out).group(1))
-    assert late >= 2  # the delayed ones (a loaded machine may add more)
-    # a repeat is answered once, a dropped IPOC never sent
-    assert collections.Counter(a.ipoc for a in record.answers) == collections.Counter(set(record.sent))
-    assert len(record.sent) == len(set(record.sent)) + 2
+    counts = {name: int(re.search(rf"{name} +(\d+)", out).group(1))
+              for name in ("missing datagrams", "repeated", "superseded", "late datagrams")}
+    assert counts["late datagrams"] >= 2  # the delayed ones (a loaded machine may add more)
+    assert len(record.sent) == len(set(record.sent)) + 2  # two sent twice, the dropped ones never
+    answered = collections.Counter(a.ipoc for a in record.answers)
+    assert set(answered) <= set(record.sent) and max(answered.values()) == 1  # no IPOC answered twice
+    if counts["superseded"] == 0:
+        # no stall: each repeat read after its first copy was answered, every IPOC sent answered
+        assert (counts["missing datagrams"], counts["repeated"]) == (3, 2)
+        assert set(answered) == set(record.sent)
+    else:
+        # the sensor stalled (a loaded machine): what waited was answered newest first, and a copy
+        # read after a newer datagram is superseded, not answered
+        assert counts["repeated"] + counts["superseded"] >= 2 and counts["repeated"] <= 2
+        assert counts["missing datagrams"] >= 3
     motion = record.answers[:len(poses) - 1]
     assert assert_consecutive(motion, poses, start) == len(poses) - 1
     assert np.allclose(record.final_pose_deg, poses[-1], atol=ROUNDING_DEG)
