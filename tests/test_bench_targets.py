@@ -31,7 +31,7 @@ def test_the_shipped_targets_are_issue_5s():
     assert (targets.default_plan_wall_s, targets.planning_stage_wall_s, targets.long_job_wall_s) == (2.0, 0.1, 10.0)
     assert (targets.ratio_to_physical_bound, targets.speedup_vs_report_controller) == (1.25, 4.0)
     on_default = {(o.trajectory_s, o.compared_on) for o in targets.others if o.compared_on == "default"}
-    assert on_default == {(20.8, "default"), (19.7, "default"), (29.44, "default"), (169.16, "default")}
+    assert on_default == {(20.8, "default"), (19.7, "default"), (25.88, "default"), (165.61, "default")}
 
 
 def test_wall_times_and_the_planning_stage_are_met_or_not():
@@ -61,7 +61,7 @@ def test_the_other_planners_are_compared_on_their_own_cell_only():
     targets = load_targets(TARGETS)
     others = len(targets.others)
     rows = target_rows(targets, "default", figures(20.0), None)[-others:]
-    between = [row for row in rows if row.status != NOT_COMPARED]  # 20.8, 19.7, 29.44 and 169.16 s
+    between = [row for row in rows if row.status != NOT_COMPARED]  # the four measured on the default cell
     assert [row.status for row in between] == [MET, NOT_MET, MET, MET]
     assert "breaks the jerk limit" in between[0].note and "passes every check" in between[0].note
     elsewhere = target_rows(targets, "square_base", figures(10.0), None)[-others:]
@@ -70,7 +70,7 @@ def test_the_other_planners_are_compared_on_their_own_cell_only():
     # a cluttered cell is held against roboplan's figure on that cell only
     fence = [row for row in target_rows(targets, "clutter_fence", figures(20.0), None)[-others:]
              if row.status != NOT_COMPARED]
-    assert [row.status for row in fence] == [NOT_MET, MET, MET]  # 19.5 s; jerk-limited 30.85 s; level 154.32 s
+    assert [row.status for row in fence] == [NOT_MET, MET, MET]  # roboplan's own, jerk-limited, level
     assert all("roboplan" in row.target for row in fence)
 
 

@@ -95,13 +95,14 @@ def test_a_shortcut_across_an_obstacle_is_not_taken():
                           [[0.0, 0.0], [2.0, 0.0]])  # a straight piece is the path's own: kept as it is
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.floats(1.6, 4.0), st.floats(-1.0, 3.0), st.integers(1, 3))
-def test_smoothing_pulls_a_via_in_and_never_through_the_wall(height, off, rounds):
+@settings(max_examples=80, deadline=None)
+@given(st.floats(1.6, 4.0), st.floats(-1.0, 3.0), st.integers(1, 3), st.booleans())
+def test_smoothing_pulls_a_via_in_and_never_through_the_wall(height, off, rounds, beyond):
     """A via put off the way (a random sample of the search, say) is pulled towards its
-    neighbours' line, so the path gets shorter, but only as far as the wall's end allows: every
-    piece kept is checked, and the via stays over the end."""
-    path = np.array([[0.0, 0.0], [0.5 + off * 0.1, height], [2.0, 0.0]])
+    neighbours' line, so the path gets shorter, but only as far as the wall's end allows: both
+    pieces it moves are checked (the via before the wall or beyond it), and it stays over the end."""
+    x = 1.5 - off * 0.1 if beyond else 0.5 + off * 0.1
+    path = np.array([[0.0, 0.0], [x, height], [2.0, 0.0]])
     assume(_wall_free(path))
 
     def length(points: np.ndarray) -> float:

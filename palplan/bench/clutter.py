@@ -127,7 +127,8 @@ def print_clutter(figures: dict, targets: BenchTargets) -> None:
                                       if k in ("ik", "lines", "planning", "timing", "validation")) + " s")
         for other in targets.others:
             if other.compared_on == c["cell_name"]:
-                verdict = "palplan quicker" if c["trajectory_s"] <= other.trajectory_s else "palplan not quicker"
+                verdict = ("palplan quicker" if c["trajectory_s"] < other.trajectory_s else
+                           "palplan as quick" if c["trajectory_s"] == other.trajectory_s else "palplan not quicker")
                 print(f"    {other.name}: {other.trajectory_s:g} s ({verdict}), plans in {other.planning_s:g} s"
                       + (f", breaks {other.breaks}" if other.breaks else ""))
     for limit, what, key in ((targets.clutter_planning_stage_wall_s, "planning stage <= {:g} s", "stage"),

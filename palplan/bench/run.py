@@ -231,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         if row.status != NOT_COMPARED:  # the other cells' planners are printed with their cells
             print("  " + row.line())
+    elsewhere = sum(row.status == NOT_COMPARED for row in rows)
+    if elsewhere:
+        print(f"  ({elsewhere} other planners' figures are of other cells: printed with the cluttered cells, "
+              "all in bench.json)")
     figures["targets"] = {"file": targets.path, "rows": [asdict(row) for row in rows]}
     write_files_atomically(Path(args.out), {"bench.json": (json.dumps(figures, indent=1) + "\n").encode()})
     print(f"wrote {args.out}/bench.json")

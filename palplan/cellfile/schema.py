@@ -163,7 +163,7 @@ class PlannerSettings:
     a6_margin: float  # rad: OMPL's A6 range, past the span of the transit's two ends
     shortcut_tries: int  # random shortcuts tried on OMPL's path
     via_samples: int  # points along OMPL's path tried as the only via or two
-    smoothing_rounds: int  # rounds of the shortened path's vias pulled towards their neighbours' line
+    smoothing_rounds: int  # rounds of a searched path's vias pulled towards their neighbours' line
     smoothing_steps: tuple[float, ...]  # fractions of the way to that line tried per via
     shortcut_room: float  # m: kept beyond the planner's margin by the shortcuts, where they can
     roomy_state_checks: int  # OMPL's budget for a path with the shortcuts' room to spare (0: none tried)

@@ -64,6 +64,7 @@ def smoothed(path: np.ndarray, checks: tuple[SegmentFree, ...], cost: PathCost, 
 
 
 def _nearest_on_segment(a: np.ndarray, b: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The point of the straight piece from a to b nearest `point`."""
     piece = b - a
     share = float(np.dot(point - a, piece)) / max(float(np.dot(piece, piece)), np.finfo(float).tiny)
     return a + piece * min(max(share, 0.0), 1.0)

@@ -179,12 +179,12 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
         except RetimingError as error:
             raise RetimingError(f"{label}: shortening the transit: {error}") from None
 
-    def short(points: np.ndarray, planner: str, smoothing: int) -> tuple[np.ndarray, dict]:
+    def short(points: np.ndarray, planner: str, smoothing_rounds: int) -> tuple[np.ndarray, dict]:
         shortcut_began, shortcut_checks = time.perf_counter(), count()
         stats.update(searched=True, searched_length_rad=path_length(points))
         searched = points
         points = shortened(points, free_polyline, roomy_polyline, cost, settings.shortcut_tries, settings.via_samples,
-                           np.random.default_rng(seed), smoothing, settings.smoothing_steps)
+                           np.random.default_rng(seed), smoothing_rounds, settings.smoothing_steps)
         stats.update(shortcut_s=time.perf_counter() - shortcut_began, shortcut_checks=count() - shortcut_checks)
         if not free_polyline(points):  # a kept stretch split into states no shortcut checked
             stats["shortening_refused"] = True
@@ -205,7 +205,7 @@ def plan_transit(robot: RobotModel, subspace: LevelSubspace, start: np.ndarray, 
     for number, vias in enumerate(examples, start=1):
         polyline = np.vstack([x_start, vias, x_goal])
         if free_polyline(polyline):
-            return short(polyline, f"example {number}", 0)  # its vias were smoothed with its search
+            return short(polyline, f"example {number}", 0)  # its vias are a searched path's, smoothed
     lower, upper = planning_bounds(robot, x_start, x_goal, settings)
     ompl_began, ompl_checks = time.perf_counter(), count()
 

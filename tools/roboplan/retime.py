@@ -3,14 +3,16 @@
 compare.py writes roboplan's paths (its waypoints after shortcutting) as paths.json. This script,
 run with palplan's Python, gives each path the time law roboplan's own TOPP-RA gives it in its
 default mode (at rest at every waypoint, along the straight line between two), but jerk-limited:
-Ruckig from rest to rest on each segment, the joints synchronised in phase so the segment stays the
-straight line roboplan checked. The joint limits are the URDF's speeds and the cell's accelerations
-and jerks. A motion holding a box, or ending at a grasp, is then slowed as a whole (the same path,
-every instant later by one factor) until the tool point's acceleration and jerk, sampled finely,
-are within the box's limits; each motion is stretched to a whole number of sample periods. The
-dwells and the box column are compare.py's. The tilt, the vertical lines and the clearance are not
-changed: those are in roboplan's paths. The result is written as a palplan trajectory CSV and
-checked by `palplan validate`.
+on each segment the path parameter is timed by Ruckig from rest to rest, its bounds those of the
+joint whose limit over its travel is the least, so the segment stays the straight line roboplan
+checked. The joint limits are the URDF's speeds and the cell's accelerations and jerks. A motion
+holding a box is then slowed as a whole (the same path, every instant later by one factor) until
+the tool point's acceleration and jerk, sampled finely, are within the box's limits; a motion
+ending at a grasp, until they are over its last few sample periods (the box is held from the
+grasp's sample on). Each motion is stretched to a whole number of sample periods. The dwells and
+the box column are compare.py's. The tilt, the vertical lines and the clearance are not changed:
+those are in roboplan's paths. The result is written as a palplan trajectory CSV and checked by
+`palplan validate`; exit 0 when it ran, whatever the validator says.
 
     PYTHONPATH=. .venv/bin/python tools/roboplan/retime.py out/roboplan/clutter_fence/paths.json \\
         cell/clutter_fence.toml --out out/roboplan/clutter_fence/retimed
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import ruckig
-from ruckig import InputParameter, Result, Ruckig, Synchronization
+from ruckig import InputParameter, Result, Ruckig
 
 from palplan.cellfile.load import load_cell
 from palplan.export.csv_file import csv_bytes
@@ -38,13 +40,34 @@ from palplan.validate.run import validate_file
 
 FINE_STEP_S = 0.0005  # the tool point sampled this often for its acceleration and jerk
 SLOWING_MARGIN = 1e-3  # a motion slowed by this much more than its sampled excess
+GRASP_TAIL_SAMPLES = 4  # a motion ending at a grasp: the box's limits over its last this many sample periods
+GRID_SLACK = 1e-9  # a duration within this many periods of the grid is on it
+JOINT_GAP_RAD = 1e-9  # waypoints this near are the same configuration
+DIFFERENCE_REACH = 3  # the jerk's third differences reach this many fine steps back
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight piece from `start` by `delta`, its path parameter s (0 to 1) timed by Ruckig."""
+
+    start: np.ndarray
+    delta: np.ndarray
+    law: ruckig.Trajectory  # one degree of freedom: s
+
+    @property
+    def duration(self) -> float:
+        return self.law.duration
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s, sd, sdd = (x[0] for x in self.law.at_time(min(max(t, 0.0), self.law.duration)))
+        return self.start + s * self.delta, sd * self.delta, sdd * self.delta
 
 
 @dataclass(frozen=True)
 class TimedPath:
-    """One motion's segments, each a Ruckig trajectory from rest to rest, and its time factor."""
+    """One motion's segments end to end, and its time factor."""
 
-    segments: list[ruckig.Trajectory]
+    segments: list[Segment]
     factor: float  # every instant of the segments' laws later by this factor
 
     @property
@@ -53,56 +76,64 @@ class TimedPath:
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at time t of the slowed law."""
+        ends = np.cumsum([s.duration for s in self.segments])
         local = t / self.factor
-        for segment in self.segments:
-            if local <= segment.duration or segment is self.segments[-1]:
-                q, qd, qdd = segment.at_time(min(local, segment.duration))
-                return (np.asarray(q), np.asarray(qd) / self.factor, np.asarray(qdd) / self.factor ** 2)
-            local -= segment.duration
-        raise AssertionError("unreachable")
+        k = min(int(np.searchsorted(ends, local)), len(self.segments) - 1)
+        q, qd, qdd = self.segments[k].state(local - (ends[k - 1] if k > 0 else 0.0))
+        return q, qd / self.factor, qdd / self.factor ** 2
 
 
-def rest_to_rest(robot: RobotModel, start: np.ndarray, goal: np.ndarray) -> ruckig.Trajectory:
-    """The quickest jerk-limited law from rest at start to rest at goal along the straight line."""
-    dof = robot.dof
-    inp = InputParameter(dof)
-    inp.current_position, inp.target_position = start.tolist(), goal.tolist()
-    inp.current_velocity = inp.current_acceleration = [0.0] * dof
-    inp.target_velocity = inp.target_acceleration = [0.0] * dof
-    inp.max_velocity = robot.velocity_limit.tolist()
-    inp.max_acceleration = robot.acceleration_limit.tolist()
-    inp.max_jerk = robot.jerk_limit.tolist()
-    inp.synchronization = Synchronization.Phase
-    trajectory = ruckig.Trajectory(dof)
-    result = Ruckig(dof).calculate(inp, trajectory)
+def rest_to_rest(robot: RobotModel, start: np.ndarray, goal: np.ndarray) -> Segment:
+    """The quickest jerk-limited law from rest at start to rest at goal along the straight line:
+    the path parameter's speed, acceleration and jerk bounded by the joint whose limit over its
+    travel is the least, so every joint keeps its limits and the piece stays straight."""
+    delta = goal - start
+    travel = np.abs(delta)
+    moving = travel > 0.0
+    inp = InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [1.0]
+    inp.current_velocity = inp.current_acceleration = [0.0]
+    inp.target_velocity = inp.target_acceleration = [0.0]
+    inp.max_velocity = [float(np.min(robot.velocity_limit[moving] / travel[moving]))]
+    inp.max_acceleration = [float(np.min(robot.acceleration_limit[moving] / travel[moving]))]
+    inp.max_jerk = [float(np.min(robot.jerk_limit[moving] / travel[moving]))]
+    law = ruckig.Trajectory(1)
+    result = Ruckig(1).calculate(inp, law)
     if result != Result.Working and result != Result.Finished:
         raise SystemExit(f"Ruckig failed between {start} and {goal}: {result}")
-    return trajectory
+    return Segment(start, delta, law)
 
 
-def box_factor(robot: RobotModel, law: TimedPath, acceleration_max: float, jerk_max: float) -> float:
+def box_factor(robot: RobotModel, law: TimedPath, acceleration_max: float, jerk_max: float,
+               tail_s: float | None) -> float:
     """The least factor that brings the tool point's acceleration and jerk (finite differences of
     positions sampled every FINE_STEP_S) within the box's limits: they scale as its -2nd and -3rd
-    power."""
-    times = np.arange(0.0, law.duration + FINE_STEP_S / 2, FINE_STEP_S)
+    power. tail_s: over the law's last tail_s only (a box is held from the grasp's sample on, and
+    slowing shrinks what the tail holds), else over the whole law."""
+    first = 0.0 if tail_s is None else max(0.0, law.duration - tail_s - DIFFERENCE_REACH * FINE_STEP_S)
+    times = np.arange(first, law.duration + FINE_STEP_S / 2, FINE_STEP_S)
     p = tool_positions(robot, np.array([law.state(t)[0] for t in times]))
     acceleration = np.linalg.norm(np.diff(p, 2, axis=0), axis=1).max() / FINE_STEP_S ** 2
     jerk = np.linalg.norm(np.diff(p, 3, axis=0), axis=1).max() / FINE_STEP_S ** 3
     return max(1.0, math.sqrt(acceleration / acceleration_max), (jerk / jerk_max) ** (1.0 / 3.0))
 
 
-def timed_motion(robot: RobotModel, waypoints: np.ndarray, bounded: bool, acceleration_max: float,
+def timed_motion(robot: RobotModel, waypoints: np.ndarray, bound: str | None, acceleration_max: float,
                  jerk_max: float, period: float) -> TimedPath:
+    """The motion through its waypoints, at rest at each, slowed for the box where `bound` says
+    ("held": over the whole motion, "grasp": over its last GRASP_TAIL_SAMPLES periods, None: not),
+    and stretched to a whole number of sample periods."""
     segments = [rest_to_rest(robot, a, b) for a, b in zip(waypoints[:-1], waypoints[1:])
-                if np.abs(b - a).max() > 0.0]
+                if np.abs(b - a).max() > JOINT_GAP_RAD]  # a piece shorter than that: none to time
     if not segments:
         raise SystemExit("a path whose waypoints are all the same configuration: nothing to time")
     law = TimedPath(segments, 1.0)
-    if bounded:
-        factor = box_factor(robot, law, acceleration_max, jerk_max)
+    if bound is not None:
+        tail = GRASP_TAIL_SAMPLES * period if bound == "grasp" else None
+        factor = box_factor(robot, law, acceleration_max, jerk_max, tail)
         if factor > 1.0:
             law = TimedPath(segments, factor * (1.0 + SLOWING_MARGIN))
-    steps = math.ceil(law.duration / period - 1e-9)
+    steps = math.ceil(law.duration / period - GRID_SLACK)
     return TimedPath(segments, law.factor * steps * period / law.duration)
 
 
@@ -147,10 +178,16 @@ def main(argv: list[str] | None = None) -> int:
     robot = load_robot(cell)
     period, dwell = float(data["sample_period_s"]), float(data["dwell_s"])
     laws = []
-    for motion in data["motions"]:
-        bounded = bool(motion["held"]) or (motion["event"] is not None and motion["event"][0] == "grasp")
-        laws.append(timed_motion(robot, np.asarray(motion["waypoints"], dtype=float), bounded,
-                                 cell.motion.box_acceleration_max, cell.motion.box_jerk_max, period))
+    previous = None
+    for k, motion in enumerate(data["motions"]):
+        waypoints = np.asarray(motion["waypoints"], dtype=float)
+        if previous is not None and np.abs(waypoints[0] - previous).max() > JOINT_GAP_RAD:
+            raise SystemExit(f"{args.paths}: motion {k + 1} does not start where motion {k} ends")
+        previous = waypoints[-1]
+        grasp = motion["event"] is not None and motion["event"][0] == "grasp"
+        bound = "held" if motion["held"] else "grasp" if grasp else None
+        laws.append(timed_motion(robot, waypoints, bound, cell.motion.box_acceleration_max,
+                                 cell.motion.box_jerk_max, period))
     q, qd, qdd, box = assemble(laws, data["motions"], period, dwell)
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "trajectory.csv"
