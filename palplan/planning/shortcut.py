@@ -33,17 +33,21 @@ def shortened(points: np.ndarray, segment_free: SegmentFree, roomy_free: Segment
         if len(path) < 3:
             break
         path, current = _random_shortcut(path, current, roomy_free, cost, rng)
-    path = smoothed(path, (roomy_free, segment_free), cost, smoothing_rounds, smoothing_steps)
+    path = smoothed(path, (roomy_free, segment_free), cost, smoothing_rounds, smoothing_steps, current)
     return without_needless_vertices(path, segment_free)
 
 
 def smoothed(path: np.ndarray, checks: tuple[SegmentFree, ...], cost: PathCost, rounds: int,
-             steps: tuple[float, ...]) -> np.ndarray:
+             steps: tuple[float, ...], current: float | None = None) -> np.ndarray:
     """Each inner vertex moved towards the nearest point of the straight line between its two
     neighbours, by the first of `steps` (fractions of the way) that makes the path cheaper and
     keeps its two pieces free by one of `checks` (room first); for up to `rounds` rounds, until
-    a round moves none. A vertex a random sample of the search put off the way is pulled in."""
-    current = cost(path) if rounds > 0 and len(path) > 2 else 0.0
+    a round moves none. A vertex a random sample of the search put off the way is pulled in.
+    current: the path's cost, where the caller has it."""
+    if rounds < 1 or len(path) < 3:
+        return path
+    if current is None:
+        current = cost(path)
     for _ in range(rounds):
         moved = False
         for i in range(1, len(path) - 1):

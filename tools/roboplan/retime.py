@@ -25,6 +25,7 @@ import json
 import math
 import sys
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -70,13 +71,18 @@ class TimedPath:
     segments: list[Segment]
     factor: float  # every instant of the segments' laws later by this factor
 
+    @cached_property
+    def ends(self) -> np.ndarray:
+        """When each segment ends, before the factor."""
+        return np.cumsum([s.duration for s in self.segments])
+
     @property
     def duration(self) -> float:
-        return self.factor * sum(s.duration for s in self.segments)
+        return self.factor * float(self.ends[-1])
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at time t of the slowed law."""
-        ends = np.cumsum([s.duration for s in self.segments])
+        ends = self.ends
         local = t / self.factor
         k = min(int(np.searchsorted(ends, local)), len(self.segments) - 1)
         q, qd, qdd = self.segments[k].state(local - (ends[k - 1] if k > 0 else 0.0))
