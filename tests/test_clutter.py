@@ -71,6 +71,23 @@ def test_similar_motions_start_from_the_first_ones_path(planned):
     assert any(p.startswith("example") for p in planners), planners
 
 
+def test_each_via_passed_at_its_own_speed_quickens_the_column_cell(planned):
+    """Round the column between conveyor and pallet one via of a loaded transit is by the column,
+    the others are not: each raised on its own (timing.via_raise_fractions) gives a quicker plan
+    than one speed for all, and it passes every check (the fixture's plan raises otherwise)."""
+    if planned.cell.name != "clutter_column_mid":
+        pytest.skip("checked on the column between conveyor and pallet")
+    from palplan.pipeline import plan
+
+    one_speed = plan(planned.cell.path, edits={"timing.via_raise_fractions": []})
+    own = [law.candidate[2] for law in planned.laws if isinstance(law.candidate[2], tuple)]
+    assert any(len(set(fractions)) > 1 for fractions in own), own
+    assert planned.trajectory.duration < one_speed.trajectory.duration - 0.5
+    for raised, uniform in zip(planned.laws, one_speed.laws, strict=True):
+        # the new clock may pick another law's slack: a few milliseconds either way
+        assert raised.duration <= uniform.duration + 0.01
+
+
 def _wall_free(points: np.ndarray) -> bool:
     """A wall x = 1 from y = -10 to y = 1.5 (a 2-D stand-in for an obstacle): every state of the
     polyline, 0.01 apart, off it."""

@@ -187,6 +187,21 @@ def test_joins_through_moving_vias_keep_every_joint_limit(raw, fraction):
         assert np.allclose(v, velocities[i], atol=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(vias_strategy, st.data())
+def test_each_via_takes_its_own_speed_fraction(raw, data):
+    vias = np.array(raw)
+    assume(np.all(np.linalg.norm(np.diff(vias, axis=0), axis=1) > 1e-3))
+    inner = len(vias) - 2
+    own = tuple(data.draw(st.lists(st.sampled_from([0.15, 0.3, 0.6, 0.9]), min_size=inner, max_size=inner)))
+    velocities = via_velocities(vias, BOUNDS, own)
+    for i, fraction in enumerate(own, start=1):
+        # the same velocity as every via at that fraction, in the bisector's direction, within the top speed
+        assert np.array_equal(velocities[i], via_velocities(vias, BOUNDS, fraction)[i])
+        assert np.all(np.abs(velocities[i]) <= BOUNDS.velocity * fraction * (1.0 + 1e-12))
+    assert not velocities[0].any() and not velocities[-1].any()
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.integers(1, 4), st.integers(0, 2**32 - 1), st.sampled_from(["phase", "time", "none"]))
 def test_vectorised_sampling_matches_ruckigs_own_evaluation(dofs, seed, sync):

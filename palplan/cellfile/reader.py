@@ -178,10 +178,11 @@ class TomlReader:
         return self.vector(field, 3, positive=True, max_value=MAX_CELL_EXTENT_M)
 
 
-def fractions(reader: TomlReader, field: str) -> tuple[float, ...]:
+def fractions(reader: TomlReader, field: str, may_be_empty: bool = False) -> tuple[float, ...]:
     value = reader._lookup(field)
-    if not isinstance(value, list) or not value:
-        raise reader.fail(field, f"must be a non-empty list of numbers in (0, 1], got {shown(value)}")
+    if not isinstance(value, list) or not (value or may_be_empty):
+        what = "a list" if may_be_empty else "a non-empty list"
+        raise reader.fail(field, f"must be {what} of numbers in (0, 1], got {shown(value)}")
     return tuple(check_number(reader, f"{field}[{i}]", v, True, None, 1.0) for i, v in enumerate(value))
 
 

@@ -176,6 +176,7 @@ class TimingSettings:
     max_attempts: int
     line_top_fractions: tuple[float, ...]  # of the highest speed at a vertical line's top, tried
     via_fractions: tuple[float, ...]  # of the corner speed at a transit's vias, tried
+    via_raise_fractions: tuple[float, ...]  # then each via's own speed raised to these, in turn
     line_extensions: tuple[float, ...]  # m: vertical lines also tried this much longer, straight across between them
     extended_top_fractions: tuple[float, ...]  # top speeds tried for a line made longer (it is for a quick end)
     # of a line's acceleration bound at its top, tried around the law with the most slack for the clock

@@ -23,9 +23,10 @@ from palplan.validate.derivatives import fd_acceleration, fd_jerk, fd_velocity
 _MARGIN = 0.98  # aim a little under a limit when stretching a piece
 
 # A candidate law: its transit ("planned" through the vias, "direct" from line top to line top),
-# the speed fractions at the retreat's and the approach's tops, the via speed fraction, and the
-# acceleration fractions at the two tops (of the line's bound; + brakes the line's motion there).
-Candidate = tuple[str, tuple[float, float], float, tuple[float, float]]
+# the speed fractions at the retreat's and the approach's tops, the via speed fraction (one for
+# every via, or one per via), and the acceleration fractions at the two tops (of the line's bound;
+# + brakes the line's motion there).
+Candidate = tuple[str, tuple[float, float], float | tuple[float, ...], tuple[float, float]]
 
 
 @dataclass(frozen=True)

@@ -60,11 +60,15 @@ class JoinedTransit:
         return np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
 
 
-def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np.ndarray:
+def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float | tuple[float, ...]) -> np.ndarray:
     """A velocity at every interior via: along the bisector of its two segments, at `fraction` of
-    the top speed in that direction, less the sharper the corner (zero for a turn back)."""
+    the top speed in that direction (one for all vias, or one per interior via), less the sharper
+    the corner (zero for a turn back)."""
     out = np.zeros_like(vias)
-    if fraction <= 0.0:
+    fractions = fraction if isinstance(fraction, tuple) else (fraction,) * max(len(vias) - 2, 0)
+    if len(fractions) != max(len(vias) - 2, 0):
+        raise ValueError(f"{len(fractions)} via speed fractions for {max(len(vias) - 2, 0)} interior vias")
+    if max(fractions, default=0.0) <= 0.0:
         return out
     steps = np.diff(vias, axis=0)
     top_speeds = bounds.velocity.tolist()
@@ -78,7 +82,7 @@ def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float) -> np
             continue
         direction /= norm
         top = min(speed / max(abs(d), 1e-12) for speed, d in zip(top_speeds, direction.tolist(), strict=True))
-        out[i] = direction * top * fraction * 0.5 * (1.0 + float(u @ w))
+        out[i] = direction * top * fractions[i - 1] * 0.5 * (1.0 + float(u @ w))
     return out
 
 

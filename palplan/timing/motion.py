@@ -48,7 +48,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     line's top speed, via speed; through the planned vias, or straight from line top to line top,
     where the line tops' speeds bend the path away from the straight segment, also with the lines
     continued up) is kept when it is quicker and its transit is collision-free. Of the laws kept
-    in turn, the one with the most slack for the new clock (fit.clock_reach) is tried with each
+    in turn, the quickest through the planned vias is tried with each via's own speed raised, one
+    via at a time; the one with the most slack for the new clock (fit.clock_reach) is tried with each
     line's top acceleration too; the one of all with the most slack then runs on the new clock.
     """
     search = _Search(robot, cell, subspace, transit_free, max_step)
@@ -77,6 +78,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                     for a in (quick if up else fractions) for b in (quick if down else fractions)]
     first_kept = _Kept(timed, law, plain)
     search.quickest(options, first_kept)
+    through_vias = [k for k in (first_kept, *search.found) if k.option[2] == "planned"]
+    _raise_each_via(search, min(through_vias, key=lambda k: k.timed.duration), cell.timing.via_raise_fractions)
     # then, around the law with the most slack for the new clock (fit.clock_reach), each line's
     # top acceleration: a line that brakes its motion before the top (or still speeds it there)
     # hands the transit a state it turns from sooner
@@ -100,7 +103,8 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
 # A candidate with what it is timed on: its path (the motion, or the motion with longer lines),
 # that path's setup, the transit's name, its vias, the tops' speed fractions, the via speed
 # fraction, the tops' acceleration fractions.
-Option = tuple[MotionPath, CandidateSetup, str, np.ndarray, tuple[float, float], float, tuple[float, float]]
+Option = tuple[MotionPath, CandidateSetup, str, np.ndarray, tuple[float, float], float | tuple[float, ...],
+               tuple[float, float]]
 
 
 def _candidate(option: Option) -> Candidate:
@@ -156,6 +160,24 @@ class _Search:
                 kept = _Kept(timed, law, option)
                 self.found.append(kept)
         return kept
+
+
+def _raise_each_via(search: _Search, kept: _Kept, fractions: tuple[float, ...]) -> _Kept:
+    """From a law through the planned vias, each via's speed raised on its own to one of
+    `fractions`, the quickest such change kept in turn while one is quicker and collision-free:
+    a via by an obstacle need not slow the others."""
+    path, path_setup, name, vias, top, via, pull = kept.option
+    count = len(vias) - 2
+    if count < 1:
+        return kept
+    current = list(via) if isinstance(via, tuple) else [via] * count
+    while True:
+        options = [(path, path_setup, name, vias, top, tuple(current[:i] + [f] + current[i + 1:]), pull)
+                   for i in range(count) for f in fractions if f > current[i]]
+        better = search.quickest(options, kept)
+        if better is kept:
+            return kept
+        kept, current = better, list(better.option[5])
 
 
 def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarray) -> np.ndarray:
