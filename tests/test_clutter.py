@@ -4,6 +4,7 @@ and a motion that cannot be planned says which, what is in the way and what to r
 
 from __future__ import annotations
 
+import functools
 import math
 from types import SimpleNamespace
 
@@ -15,7 +16,9 @@ from hypothesis import strategies as st
 from palplan.bench.variants import load_variants
 from palplan.errors import PlanningError, RetimingError
 from palplan.planning.shortcut import shortened, smoothed, without_needless_vertices
+from palplan.planning.subspace import level_subspace
 from palplan.planning.transit import subdivided
+from palplan.robot.kinematics import tool_pose, tool_positions
 
 from .conftest import ROOT
 
@@ -71,6 +74,36 @@ def test_similar_motions_start_from_the_first_ones_path(planned):
     assert any(p.startswith("example") for p in planners), planners
 
 
+def test_a_slot_higher_than_the_first_takes_its_path_raised(planned):
+    """By the pallet's column the first loaded motion's path passes low over the near stack; the
+    last box, on top of the far stack, takes that path with its vias raised over the layers placed
+    since, and no loaded motion but the first searches with OMPL."""
+    if planned.cell.name != "clutter_column_pallet":
+        pytest.skip("checked on the column by the pallet")
+    loaded = [m for m in planned.motions if m.held is not None and m.reuses is None]
+    planners = [m.plan_stats.get("planner", "") for m in loaded]
+    assert planners[0] == "RRTConnect" and all(not p.startswith("RRT") for p in planners[1:]), planners
+    subspace = level_subspace(planned.cell, planned.robot)
+    first, last = (tool_positions(planned.robot, subspace.full_many(m.transit[1:-1])) for m in (loaded[0], loaded[-1]))
+    # the first's via over the near stack, and the last's over the same point, higher
+    over = [p for p in last if np.linalg.norm(p[:2] - first[-1][:2]) < 0.01]
+    assert over and over[0][2] >= first[-1][2] + min(planned.cell.planner.lift_heights) - 1e-3, (first, last)
+
+
+@given(st.floats(0.02, 0.2), st.integers(0, 3))
+@settings(max_examples=20, deadline=None)
+def test_a_raised_via_keeps_the_tool_level_over_the_same_point(rise, which):
+    from palplan.planning.motions import _raised_via
+
+    cell, robot, subspace = _column_cell()
+    via = _COLUMN_VIAS[which]
+    up = _raised_via(cell, robot, subspace, via, rise)
+    assume(up is not None)
+    before, after = (tool_pose(robot, subspace.full(x)) for x in (via, up[0]))
+    assert np.allclose(after[:3, 3], before[:3, 3] + [0.0, 0.0, rise], atol=cell.ik.position_tolerance)
+    assert np.allclose(after[:3, :3], before[:3, :3], atol=cell.ik.orientation_tolerance)
+
+
 def test_each_via_passed_at_its_own_speed_quickens_the_column_cell(planned):
     """Round the column between conveyor and pallet one via of a loaded transit is by the column,
     the others are not: each raised on its own (timing.via_raise_fractions) gives a quicker plan
@@ -86,6 +119,20 @@ def test_each_via_passed_at_its_own_speed_quickens_the_column_cell(planned):
     for raised, uniform in zip(planned.laws, one_speed.laws, strict=True):
         # the new clock may pick another law's slack: a few milliseconds either way
         assert raised.duration <= uniform.duration + 0.01
+
+
+_COLUMN_VIAS = np.array([[-0.28, -0.88, 0.95, 1.29], [-0.89, -1.33, 1.41, 1.38], [-1.58, -1.3, 2.03, 1.49],
+                         [-1.57, -0.9, 2.33, 1.57]])  # (A1, A2, A3, A6): a loaded transit's by the pallet's column
+
+
+@functools.cache
+def _column_cell():
+    from palplan.cellfile.load import load_cell
+    from palplan.robot.model import load_robot
+
+    cell = load_cell(str(ROOT / "cell" / "clutter_column_pallet.toml"))
+    robot = load_robot(cell)
+    return cell, robot, level_subspace(cell, robot)
 
 
 def _wall_free(points: np.ndarray) -> bool:

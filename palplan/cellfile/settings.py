@@ -171,7 +171,8 @@ SETTINGS: tuple[Setting, ...] = (
       "a row checks its state nearest a witness first when this near it (the six joints, 2-norm)"),
     S("planner.line_point_spacing_m", 0.01, "m", number(min_value=MIN_STEP_M), "IK points along the vertical lines"),
     S("planner.lift_heights_m", [0.05, 0.10, 0.20], "m", LENGTHS,
-      "transits tried before OMPL: across at the higher line top plus each; similar transits from this above an end"),
+      "transits tried before OMPL: across at the higher line top plus each; similar transits from this above an end, "
+      "or their vias this much higher"),
     S("planner.a1_margin_deg", 60.0, "deg", number(min_value=0.0, max_value=360.0),
       "OMPL samples A1 within the transit's two ends widened by this (and A1's limits)"),
     S("planner.a6_margin_deg", 0.0, "deg", number(min_value=0.0, max_value=360.0),

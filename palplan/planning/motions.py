@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -470,12 +470,18 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
 
 def _raised_examples(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
                      ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
-    """The examples (interior vias, reduced) again through a via straight above one end's line
-    top, or both, by each of planner.lift_heights_m: where the leader's way in or out passes
-    through boxes placed since, the same way from above them. Lazy: each height's poses are
-    solved only when the examples before it were not free."""
-    if not examples:
-        return
+    """The examples (interior vias, reduced) through a via above an end, then with their own vias
+    raised (both lazy: each height's poses are solved only when the examples before were not free)."""
+    if examples:
+        yield from _through_above_ends(cell, robot, subspace, examples, ends)
+        yield from _with_vias_raised(cell, robot, subspace, examples, ends)
+
+
+def _through_above_ends(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
+                        ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
+    """The examples again through a via straight above one end's line top, or both, by each of
+    planner.lift_heights_m: where the leader's way in or out passes through boxes placed since,
+    the same way from above them."""
     for lift in cell.planner.lift_heights:
         after = _above_line_top(cell, robot, subspace, *ends[1], lift)
         if after is not None:
@@ -485,6 +491,42 @@ def _raised_examples(cell: Cell, robot: RobotModel, subspace: LevelSubspace, exa
             yield from (np.vstack([before, vias]) for vias in examples)
             if after is not None:
                 yield from (np.vstack([before, vias, after]) for vias in examples)
+
+
+def _with_vias_raised(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
+                      ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
+    """The examples with the vias nearest the end raised by each of planner.lift_heights_m (or
+    those nearest the start), alone or with a via above that end: a slot a layer higher than the
+    leader's is reached over the layers placed since."""
+    heights = cell.planner.lift_heights
+    afters = [None, *_reached(_above_line_top(cell, robot, subspace, *ends[1], lift) for lift in heights)]
+    befores = [None, *_reached(_above_line_top(cell, robot, subspace, *ends[0], lift) for lift in heights)]
+    for rise in heights:
+        for vias in examples:
+            up = [_raised_via(cell, robot, subspace, via, rise) for via in vias]
+            for k in range(len(vias) - 1, -1, -1):  # the vias from k on raised, the last alone first
+                if all(u is not None for u in up[k:]):
+                    yield from (_stacked([vias[:k], *up[k:], after]) for after in afters)
+            for k in range(1, len(vias) + 1):  # the vias before k raised, the first alone first
+                if all(u is not None for u in up[:k]):
+                    yield from (_stacked([before, *up[:k], vias[k:]]) for before in befores)
+
+
+def _reached(vias: Iterable[np.ndarray | None]) -> list[np.ndarray]:
+    return [via for via in vias if via is not None]
+
+
+def _stacked(parts: list[np.ndarray | None]) -> np.ndarray:
+    return np.vstack([part for part in parts if part is not None])
+
+
+def _raised_via(cell: Cell, robot: RobotModel, subspace: LevelSubspace, via: np.ndarray,
+                lift: float) -> np.ndarray | None:
+    """The via with the tool `lift` higher (Newton steps from it), None where out of reach."""
+    full = subspace.full(via)
+    up = settled(robot, subspace, full, [translate(tool_pose(robot, full), np.array([0.0, 0.0, lift]))],
+                 cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+    return None if up is None else subspace.reduced(up)[None]
 
 
 def _above_line_top(cell: Cell, robot: RobotModel, subspace: LevelSubspace, state: RestState, top: np.ndarray,
