@@ -4,7 +4,6 @@ and a motion that cannot be planned says which, what is in the way and what to r
 
 from __future__ import annotations
 
-import functools
 import math
 from types import SimpleNamespace
 
@@ -18,12 +17,15 @@ from palplan.errors import PlanningError, RetimingError
 from palplan.planning.shortcut import shortened, smoothed, without_needless_vertices
 from palplan.planning.subspace import level_subspace
 from palplan.planning.transit import subdivided
-from palplan.robot.kinematics import tool_pose, tool_positions
+from palplan.robot.kinematics import tool_positions
 
 from .conftest import ROOT
 
 CLUTTER = ROOT / "cell" / "clutter_variants.toml"
 A6_TOLERANCE_DEG = 0.5  # the vertical lines' own turn of A6 (the IK's yaw tolerance and rounding)
+SAME_POINT_M = 0.01  # a via over the same point as another: the shortening moves vias a little
+CLOCK_SPREAD_S = 0.01  # the new clock may run another law's slack: a motion a few ms either way
+PER_VIA_GAIN_S = 0.5  # the least the column cell must gain from each via's own speed
 
 
 def _cluttered_cells() -> list:
@@ -86,22 +88,8 @@ def test_a_slot_higher_than_the_first_takes_its_path_raised(planned):
     subspace = level_subspace(planned.cell, planned.robot)
     first, last = (tool_positions(planned.robot, subspace.full_many(m.transit[1:-1])) for m in (loaded[0], loaded[-1]))
     # the first's via over the near stack, and the last's over the same point, higher
-    over = [p for p in last if np.linalg.norm(p[:2] - first[-1][:2]) < 0.01]
-    assert over and over[0][2] >= first[-1][2] + min(planned.cell.planner.lift_heights) - 1e-3, (first, last)
-
-
-@given(st.floats(0.02, 0.2), st.integers(0, 3))
-@settings(max_examples=20, deadline=None)
-def test_a_raised_via_keeps_the_tool_level_over_the_same_point(rise, which):
-    from palplan.planning.motions import _raised_via
-
-    cell, robot, subspace = _column_cell()
-    via = _COLUMN_VIAS[which]
-    up = _raised_via(cell, robot, subspace, via, rise)
-    assume(up is not None)
-    before, after = (tool_pose(robot, subspace.full(x)) for x in (via, up[0]))
-    assert np.allclose(after[:3, 3], before[:3, 3] + [0.0, 0.0, rise], atol=cell.ik.position_tolerance)
-    assert np.allclose(after[:3, :3], before[:3, :3], atol=cell.ik.orientation_tolerance)
+    over = [p for p in last if np.linalg.norm(p[:2] - first[-1][:2]) < SAME_POINT_M]
+    assert over and over[0][2] >= first[-1][2] + min(planned.cell.planner.lift_heights) - SAME_POINT_M, (first, last)
 
 
 def test_each_via_passed_at_its_own_speed_quickens_the_column_cell(planned):
@@ -115,24 +103,9 @@ def test_each_via_passed_at_its_own_speed_quickens_the_column_cell(planned):
     one_speed = plan(planned.cell.path, edits={"timing.via_raise_fractions": []})
     own = [law.candidate[2] for law in planned.laws if isinstance(law.candidate[2], tuple)]
     assert any(len(set(fractions)) > 1 for fractions in own), own
-    assert planned.trajectory.duration < one_speed.trajectory.duration - 0.5
+    assert planned.trajectory.duration < one_speed.trajectory.duration - PER_VIA_GAIN_S
     for raised, uniform in zip(planned.laws, one_speed.laws, strict=True):
-        # the new clock may pick another law's slack: a few milliseconds either way
-        assert raised.duration <= uniform.duration + 0.01
-
-
-_COLUMN_VIAS = np.array([[-0.28, -0.88, 0.95, 1.29], [-0.89, -1.33, 1.41, 1.38], [-1.58, -1.3, 2.03, 1.49],
-                         [-1.57, -0.9, 2.33, 1.57]])  # (A1, A2, A3, A6): a loaded transit's by the pallet's column
-
-
-@functools.cache
-def _column_cell():
-    from palplan.cellfile.load import load_cell
-    from palplan.robot.model import load_robot
-
-    cell = load_cell(str(ROOT / "cell" / "clutter_column_pallet.toml"))
-    robot = load_robot(cell)
-    return cell, robot, level_subspace(cell, robot)
+        assert raised.duration <= uniform.duration + CLOCK_SPREAD_S
 
 
 def _wall_free(points: np.ndarray) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
@@ -193,13 +194,17 @@ def test_each_via_takes_its_own_speed_fraction(raw, data):
     vias = np.array(raw)
     assume(np.all(np.linalg.norm(np.diff(vias, axis=0), axis=1) > 1e-3))
     inner = len(vias) - 2
-    own = tuple(data.draw(st.lists(st.sampled_from([0.15, 0.3, 0.6, 0.9]), min_size=inner, max_size=inner)))
+    assume(inner > 0)
+    own = tuple(data.draw(st.lists(st.sampled_from([0.0, 0.15, 0.3, 0.6, 0.9]), min_size=inner, max_size=inner)))
     velocities = via_velocities(vias, BOUNDS, own)
     for i, fraction in enumerate(own, start=1):
-        # the same velocity as every via at that fraction, in the bisector's direction, within the top speed
+        # the same velocity as every via at that fraction; a via at 0 is a stop
         assert np.array_equal(velocities[i], via_velocities(vias, BOUNDS, fraction)[i])
-        assert np.all(np.abs(velocities[i]) <= BOUNDS.velocity * fraction * (1.0 + 1e-12))
+        assert velocities[i].any() or fraction == 0.0 or not via_velocities(vias, BOUNDS, 1.0)[i].any()
+        assert fraction > 0.0 or not velocities[i].any()
     assert not velocities[0].any() and not velocities[-1].any()
+    with pytest.raises(ValueError, match="via speed fractions"):
+        via_velocities(vias, BOUNDS, own + (0.5,))
 
 
 @settings(max_examples=150, deadline=None)

@@ -134,7 +134,7 @@ def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell)
     """The similar transits tried again from above an end: the added via holds the tool level,
     planner.lift_heights_m straight above the line's top (the tool's pose by forward kinematics)."""
     from palplan.pipeline import plan
-    from palplan.planning.motions import _raised_examples, _through_above_ends, _with_vias_raised
+    from palplan.planning.motions import _above_line_top, _raised_examples, _through_above_ends, _with_vias_raised
     from palplan.robot.kinematics import tool_pose
 
     result = plan(str(cell.path))
@@ -143,7 +143,11 @@ def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell)
     tops = [motion.retreat.points[-1], motion.approach.points[-1]]
     ends = ((motion.start, tops[0], motion.retreat), (motion.end, tops[1], motion.approach))
     interior = subspace.reduced_many(np.array([(tops[0] + tops[1]) / 2.0]))
-    raised = list(_through_above_ends(result.cell, robot, subspace, [interior], ends))
+
+    def above(end: int, lift: float) -> np.ndarray | None:
+        return _above_line_top(result.cell, robot, subspace, *ends[end], lift)
+
+    raised = list(_through_above_ends(result.cell.planner.lift_heights, [interior], above))
     lifts = np.array(result.cell.planner.lift_heights)
     sides_seen = set()
     for polyline in raised:
@@ -163,16 +167,18 @@ def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell)
     # then the example's own via raised, alone or with a via above an end: the tool level, higher
     # by one of the heights over the same point
     start_via = tool_pose(robot, subspace.full(interior[0]))
-    own = list(_with_vias_raised(result.cell, robot, subspace, [interior], ends))
+    own = list(_with_vias_raised(result.cell, robot, subspace, [interior], above))
     assert own and all(len(polyline) in (1, 2) for polyline in own)
+    assert len({polyline.tobytes() for polyline in own}) == len(own)  # each candidate once
+    two = subspace.reduced_many(np.array([tops[0] + (tops[1] - tops[0]) * f for f in (1 / 3, 2 / 3)]))
+    both = list(_with_vias_raised(result.cell, robot, subspace, [two], above))
+    assert len(both) > len(own) and len({polyline.tobytes() for polyline in both}) == len(both)
     for polyline in own:
         poses = [tool_pose(robot, subspace.full(p)) for p in polyline]
         inner = [p for p, pose in zip(polyline, poses) if np.hypot(*(pose[:2, 3] - start_via[:2, 3])) < 2e-3]
         assert len(inner) == 1, polyline
         pose = tool_pose(robot, subspace.full(inner[0]))
         assert np.min(np.abs(lifts - (pose[2, 3] - start_via[2, 3]))) < 2e-3 and pose[2, 2] < -1.0 + 1e-9
-    both = list(_raised_examples(result.cell, robot, subspace, [interior], ends))
-    assert len(both) == len(raised) + len(own) and all(map(np.array_equal, both, raised + own))
 
 
 @settings(max_examples=150, deadline=None)

@@ -78,7 +78,7 @@ def _knots(reader: TomlReader, field: str) -> tuple[int, int, int]:
 _MOST_KNOTS = 10_000  # intervals of one phase of an optimiser's program
 BOOLEAN = Kind(lambda r, f: r.boolean(f), "true or false")
 FRACTIONS = Kind(fractions, "non-empty list, each in (0, 1]")
-SOME_FRACTIONS = Kind(lambda r, f: fractions(r, f, may_be_empty=True), "list, each in (0, 1]")
+FRACTIONS_OR_NONE = Kind(lambda r, f: fractions(r, f, may_be_empty=True), "list, each in (0, 1]")
 SIGNED_FRACTIONS = Kind(signed_fractions, "list, each in [-1, 1] and not 0")
 def _lengths(reader: TomlReader, field: str) -> tuple[float, ...]:
     lengths = increasing_positive(reader, field)
@@ -197,7 +197,7 @@ SETTINGS: tuple[Setting, ...] = (
       "speeds tried where a vertical line meets the transit, of the highest (each line its own)"),
     S("timing.via_fractions", [0.6, 0.3, 0.15], "", FRACTIONS,
       "speeds tried through a transit's corner, of the highest in its direction"),
-    S("timing.via_raise_fractions", [0.9, 0.75, 0.6, 0.45, 0.3, 0.15], "", SOME_FRACTIONS,
+    S("timing.via_raise_fractions", [0.9, 0.75, 0.6, 0.45, 0.3, 0.15], "", FRACTIONS_OR_NONE,
       "then each via's own speed raised to these, in turn, while quicker and free ([]: none)"),
     S("timing.line_extensions_m", [0.05, 0.10], "m", LENGTHS,
       "the lines also tried this much longer, straight across between them ([]: none)"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -471,22 +471,34 @@ def _plan_motion(cell: Cell, robot: RobotModel, subspace: LevelSubspace, world: 
 def _raised_examples(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
                      ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
     """The examples (interior vias, reduced) through a via above an end, then with their own vias
-    raised (both lazy: each height's poses are solved only when the examples before were not free)."""
-    if examples:
-        yield from _through_above_ends(cell, robot, subspace, examples, ends)
-        yield from _with_vias_raised(cell, robot, subspace, examples, ends)
+    raised. Lazy: each pose is solved, once, only when the candidates before it were not free."""
+    if not examples:
+        return
+    solved: dict[tuple[int, float], np.ndarray | None] = {}
+
+    def above(end: int, lift: float) -> np.ndarray | None:
+        """The reduced configuration `lift` above end's line top (0: the start, 1: the end)."""
+        if (end, lift) not in solved:
+            solved[end, lift] = _above_line_top(cell, robot, subspace, *ends[end], lift)
+        return solved[end, lift]
+
+    yield from _through_above_ends(cell.planner.lift_heights, examples, above)
+    yield from _with_vias_raised(cell, robot, subspace, examples, above)
 
 
-def _through_above_ends(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
-                        ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
+AboveEnd = Callable[[int, float], "np.ndarray | None"]  # (end: 0 the start, 1 the end; lift) -> via or None
+
+
+def _through_above_ends(heights: tuple[float, ...], examples: list[np.ndarray],
+                        above: AboveEnd) -> Iterator[np.ndarray]:
     """The examples again through a via straight above one end's line top, or both, by each of
     planner.lift_heights_m: where the leader's way in or out passes through boxes placed since,
     the same way from above them."""
-    for lift in cell.planner.lift_heights:
-        after = _above_line_top(cell, robot, subspace, *ends[1], lift)
+    for lift in heights:
+        after = above(1, lift)
         if after is not None:
             yield from (np.vstack([vias, after]) for vias in examples)
-        before = _above_line_top(cell, robot, subspace, *ends[0], lift)
+        before = above(0, lift)
         if before is not None:
             yield from (np.vstack([before, vias]) for vias in examples)
             if after is not None:
@@ -494,26 +506,40 @@ def _through_above_ends(cell: Cell, robot: RobotModel, subspace: LevelSubspace, 
 
 
 def _with_vias_raised(cell: Cell, robot: RobotModel, subspace: LevelSubspace, examples: list[np.ndarray],
-                      ends: tuple[tuple[RestState, np.ndarray, VerticalLine | None], ...]) -> Iterator[np.ndarray]:
+                      above: AboveEnd) -> Iterator[np.ndarray]:
     """The examples with the vias nearest the end raised by each of planner.lift_heights_m (or
     those nearest the start), alone or with a via above that end: a slot a layer higher than the
     leader's is reached over the layers placed since."""
-    heights = cell.planner.lift_heights
-    afters = [None, *_reached(_above_line_top(cell, robot, subspace, *ends[1], lift) for lift in heights)]
-    befores = [None, *_reached(_above_line_top(cell, robot, subspace, *ends[0], lift) for lift in heights)]
-    for rise in heights:
+    for rise in cell.planner.lift_heights:
         for vias in examples:
-            up = [_raised_via(cell, robot, subspace, via, rise) for via in vias]
-            for k in range(len(vias) - 1, -1, -1):  # the vias from k on raised, the last alone first
-                if all(u is not None for u in up[k:]):
-                    yield from (_stacked([vias[:k], *up[k:], after]) for after in afters)
-            for k in range(1, len(vias) + 1):  # the vias before k raised, the first alone first
-                if all(u is not None for u in up[:k]):
-                    yield from (_stacked([before, *up[:k], vias[k:]]) for before in befores)
+            yield from _one_example_raised(cell, robot, subspace, vias, rise, above)
 
 
-def _reached(vias: Iterable[np.ndarray | None]) -> list[np.ndarray]:
-    return [via for via in vias if via is not None]
+def _one_example_raised(cell: Cell, robot: RobotModel, subspace: LevelSubspace, vias: np.ndarray, rise: float,
+                        above: AboveEnd) -> Iterator[np.ndarray]:
+    """The example with its last vias raised by `rise` (the last alone first), then its first ones,
+    each alone or with a via above that end; each candidate once, each raised via solved when a
+    candidate first needs it."""
+    count, heights = len(vias), cell.planner.lift_heights
+    up: dict[int, np.ndarray | None] = {}
+
+    def raised(i: int) -> np.ndarray | None:
+        if i not in up:
+            up[i] = _raised_via(cell, robot, subspace, vias[i], rise)
+        return up[i]
+
+    for k in range(count - 1, -1, -1):  # the vias from k on raised
+        if all(raised(i) is not None for i in range(k, count)):
+            for lift in (None, *heights):
+                after = None if lift is None else above(1, lift)
+                if lift is None or after is not None:
+                    yield _stacked([vias[:k], *(raised(i) for i in range(k, count)), after])
+    for k in range(1, count + 1):  # the vias before k raised
+        if all(raised(i) is not None for i in range(k)):
+            for lift in (None, *heights):
+                before = None if lift is None else above(0, lift)
+                if (lift is None and k < count) or before is not None:  # all raised alone: yielded above
+                    yield _stacked([before, *(raised(i) for i in range(k)), vias[k:]])
 
 
 def _stacked(parts: list[np.ndarray | None]) -> np.ndarray:

@@ -10,6 +10,7 @@ synchronisation lie exactly on the straight segment between their vias.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,14 +61,15 @@ class JoinedTransit:
         return np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
 
 
-def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float | tuple[float, ...]) -> np.ndarray:
+def via_velocities(vias: np.ndarray, bounds: JointBounds, fraction: float | Sequence[float]) -> np.ndarray:
     """A velocity at every interior via: along the bisector of its two segments, at `fraction` of
     the top speed in that direction (one for all vias, or one per interior via), less the sharper
     the corner (zero for a turn back)."""
     out = np.zeros_like(vias)
-    fractions = fraction if isinstance(fraction, tuple) else (fraction,) * max(len(vias) - 2, 0)
-    if len(fractions) != max(len(vias) - 2, 0):
-        raise ValueError(f"{len(fractions)} via speed fractions for {max(len(vias) - 2, 0)} interior vias")
+    inner = max(len(vias) - 2, 0)
+    fractions = tuple(fraction) if np.ndim(fraction) else (float(fraction),) * inner
+    if len(fractions) != inner:
+        raise ValueError(f"{len(fractions)} via speed fractions for {inner} interior vias")
     if max(fractions, default=0.0) <= 0.0:
         return out
     steps = np.diff(vias, axis=0)

@@ -56,7 +56,7 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     planned = motion.transit
     setup = setup_candidates(robot, cell, motion)
     still = (0.0, 0.0)
-    plain: Option = (motion, setup, "planned", planned, still, 0.0, still)
+    plain = Option(motion, setup, "planned", planned, still, 0.0, still)
     timed, law = fit_limits(robot, cell, subspace, motion, planned, _candidate(plain), setup)
     deviation = _polyline_deviation(law.transit, planned)
     if deviation > 1e-6:
@@ -64,31 +64,30 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
                             f"polyline by {deviation:.2e} rad")
     # each line's top speed chosen on its own: a slow approach often pays after a quick retreat
     tops = [(up, down) for up in cell.timing.line_top_fractions for down in cell.timing.line_top_fractions]
-    options = [(motion, setup, "planned", planned, top, via, still)
+    options = [Option(motion, setup, "planned", planned, top, via, still)
                for top in tops for via in cell.timing.via_fractions]
     if len(planned) > 2:
-        options += [(motion, setup, "direct", planned[[0, -1]], top, 0.0, still) for top in tops]
+        options += [Option(motion, setup, "direct", planned[[0, -1]], top, 0.0, still) for top in tops]
     fractions, quick = cell.timing.line_top_fractions, cell.timing.extended_top_fractions
     for longer, (up, down) in _extended(robot, cell, subspace, motion, transit_free, max_step):
         longer_setup = setup_candidates(robot, cell, longer)
         ends = np.array([_line_top(subspace, longer.retreat, longer.start.q),
                          _line_top(subspace, longer.approach, longer.end.q)])
         name = f"direct, lines +{up:.2f}/+{down:.2f} m"
-        options += [(longer, longer_setup, name, ends, (a, b), 0.0, still)
+        options += [Option(longer, longer_setup, name, ends, (a, b), 0.0, still)
                     for a in (quick if up else fractions) for b in (quick if down else fractions)]
     first_kept = _Kept(timed, law, plain)
     search.quickest(options, first_kept)
-    through_vias = [k for k in (first_kept, *search.found) if k.option[2] == "planned"]
+    through_vias = [k for k in (first_kept, *search.found) if k.option.name == "planned"]
     _raise_each_via(search, min(through_vias, key=lambda k: k.timed.duration), cell.timing.via_raise_fractions)
     # then, around the law with the most slack for the new clock (fit.clock_reach), each line's
     # top acceleration: a line that brakes its motion before the top (or still speeds it there)
     # hands the transit a state it turns from sooner
     kept = min([first_kept, *search.found], key=lambda k: k.timed.clock_reach)
-    path, path_setup, name, vias, top, via, _ = kept.option
-    pulls = (0.0,) + cell.timing.line_top_accelerations
-    ups = pulls if path.retreat is not None and top[0] > 0.0 else (0.0,)
-    downs = pulls if path.approach is not None and top[1] > 0.0 else (0.0,)
-    search.quickest([(path, path_setup, name, vias, top, via, (a, b)) for a in ups for b in downs if a or b], kept)
+    top, pulls = kept.option.top, (0.0,) + cell.timing.line_top_accelerations
+    ups = pulls if kept.option.path.retreat is not None and top[0] > 0.0 else (0.0,)
+    downs = pulls if kept.option.path.approach is not None and top[1] > 0.0 else (0.0,)
+    search.quickest([kept.option._replace(pull=(a, b)) for a in ups for b in downs if a or b], kept)
     # the new clock runs the same path quicker where the law has slack: of all the laws kept, the
     # one it can make quickest
     laws = [first_kept, *search.found]
@@ -100,11 +99,16 @@ def time_motion(robot: RobotModel, cell: Cell, subspace: LevelSubspace, motion: 
     return result
 
 
-# A candidate with what it is timed on: its path (the motion, or the motion with longer lines),
-# that path's setup, the transit's name, its vias, the tops' speed fractions, the via speed
-# fraction, the tops' acceleration fractions.
-Option = tuple[MotionPath, CandidateSetup, str, np.ndarray, tuple[float, float], float | tuple[float, ...],
-               tuple[float, float]]
+class Option(NamedTuple):
+    """A candidate with what it is timed on."""
+
+    path: MotionPath  # the motion, or the motion with longer lines
+    setup: CandidateSetup  # that path's
+    name: str  # the transit's: "planned" (through its vias), "direct", ...
+    vias: np.ndarray  # the transit's, reduced
+    top: tuple[float, float]  # the tops' speed fractions
+    via: float | tuple[float, ...]  # the via speed fraction: one for every via, or one per via
+    pull: tuple[float, float]  # the tops' acceleration fractions
 
 
 def _candidate(option: Option) -> Candidate:
@@ -162,22 +166,23 @@ class _Search:
         return kept
 
 
-def _raise_each_via(search: _Search, kept: _Kept, fractions: tuple[float, ...]) -> _Kept:
+def _raise_each_via(search: _Search, kept: _Kept, fractions: tuple[float, ...]) -> None:
     """From a law through the planned vias, each via's speed raised on its own to one of
     `fractions`, the quickest such change kept in turn while one is quicker and collision-free:
-    a via by an obstacle need not slow the others."""
-    path, path_setup, name, vias, top, via, pull = kept.option
-    count = len(vias) - 2
+    a via by an obstacle need not slow the others. The laws kept go to search.found."""
+    count = len(kept.option.vias) - 2
     if count < 1:
-        return kept
+        return
+    via = kept.option.via
     current = list(via) if isinstance(via, tuple) else [via] * count
     while True:
-        options = [(path, path_setup, name, vias, top, tuple(current[:i] + [f] + current[i + 1:]), pull)
+        options = [kept.option._replace(via=tuple(current[:i] + [f] + current[i + 1:]))
                    for i in range(count) for f in fractions if f > current[i]]
         better = search.quickest(options, kept)
         if better is kept:
-            return kept
-        kept, current = better, list(better.option[5])
+            return
+        kept = better
+        current = list(kept.option.via)
 
 
 def _line_top(subspace: LevelSubspace, line: VerticalLine | None, rest: np.ndarray) -> np.ndarray:
