@@ -198,10 +198,10 @@ def test_each_via_takes_its_own_speed_fraction(raw, data):
     own = tuple(data.draw(st.lists(st.sampled_from([0.0, 0.15, 0.3, 0.6, 0.9]), min_size=inner, max_size=inner)))
     velocities = via_velocities(vias, BOUNDS, own)
     for i, fraction in enumerate(own, start=1):
-        # the same velocity as every via at that fraction; a via at 0 is a stop
+        # the same velocity as every via at that fraction: a stop at 0, or at a turn back
         assert np.array_equal(velocities[i], via_velocities(vias, BOUNDS, fraction)[i])
-        assert velocities[i].any() or fraction == 0.0 or not via_velocities(vias, BOUNDS, 1.0)[i].any()
-        assert fraction > 0.0 or not velocities[i].any()
+        turn_back = not via_velocities(vias, BOUNDS, 1.0)[i].any()
+        assert bool(velocities[i].any()) == (fraction > 0.0 and not turn_back)
     assert not velocities[0].any() and not velocities[-1].any()
     with pytest.raises(ValueError, match="via speed fractions"):
         via_velocities(vias, BOUNDS, own + (0.5,))

@@ -132,7 +132,8 @@ def test_a_transit_checked_by_rows_with_remembered_segments_is_free_state_by_sta
 
 def test_an_example_raised_above_an_end_passes_straight_above_its_line_top(cell):
     """The similar transits tried again from above an end: the added via holds the tool level,
-    planner.lift_heights_m straight above the line's top (the tool's pose by forward kinematics)."""
+    planner.lift_heights_m straight above the line's top (the tool's pose by forward kinematics);
+    then with the example's own vias raised by those heights, each candidate once."""
     from palplan.pipeline import plan
     from palplan.planning.motions import _above_line_top, _raised_examples, _through_above_ends, _with_vias_raised
     from palplan.robot.kinematics import tool_pose
