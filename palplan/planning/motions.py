@@ -550,8 +550,7 @@ def _raised_via(cell: Cell, robot: RobotModel, subspace: LevelSubspace, via: np.
                 lift: float) -> np.ndarray | None:
     """The via with the tool `lift` higher (Newton steps from it), None where out of reach."""
     full = subspace.full(via)
-    up = settled(robot, subspace, full, [translate(tool_pose(robot, full), np.array([0.0, 0.0, lift]))],
-                 cell.ik.position_tolerance, cell.ik.orientation_tolerance)
+    up = _settled_above(cell, robot, subspace, full, tool_pose(robot, full), lift)
     return None if up is None else subspace.reduced(up)[None]
 
 
@@ -570,7 +569,14 @@ def _straight_above(cell: Cell, robot: RobotModel, subspace: LevelSubspace, stat
     """The configuration with the tool `rise` straight above the rest pose, by Newton steps in the
     sub-space from the line's top (the same pose as the IK's, quicker: such poses are often tried
     and found not free); None where it is out of reach."""
-    return settled(robot, subspace, top, [translate(state.tool_pose, np.array([0.0, 0.0, rise]))],
+    return _settled_above(cell, robot, subspace, top, state.tool_pose, rise)
+
+
+def _settled_above(cell: Cell, robot: RobotModel, subspace: LevelSubspace, q: np.ndarray, pose: np.ndarray,
+                   rise: float) -> np.ndarray | None:
+    """The configuration with the tool `rise` straight above `pose`, by Newton steps in the
+    sub-space from q; None where it is out of reach."""
+    return settled(robot, subspace, q, [translate(pose, np.array([0.0, 0.0, rise]))],
                    cell.ik.position_tolerance, cell.ik.orientation_tolerance)
 
 
